@@ -9,3 +9,4 @@ pub mod candump;
 pub mod control;
 pub mod decode;
 pub mod runner;
+pub mod session;

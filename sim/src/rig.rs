@@ -274,7 +274,13 @@ impl Rig {
             let Some(item) = port.recv_timeout(timeout)? else {
                 return Ok(0);
             };
-            self.held_sync[0] = Some(item.frame);
+            if is_sync(&item.frame) {
+                self.held_sync[0] = Some(item.frame);
+            } else {
+                // Anything else is handled now; only a SYNC advances the plant.
+                self.deliver(0, &item.frame);
+                return Ok(1 + self.service_lockstep()?);
+            }
         }
         self.service_lockstep()
     }

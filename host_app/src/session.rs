@@ -1,0 +1,777 @@
+//! The host's side of the bus: SYNC producer, sample collection, supervision, NMT and e-stop.
+//!
+//! A [`Session`] owns a [`Link`] to the nodes (the built-in simulated rig in
+//! lockstep, or a SocketCAN interface in lockstep or real time) and the
+//! controller. Each [`Session::cycle`] sends SYNC k, collects the samples
+//! that carry counter k until the link's deadline (a missing one is replaced
+//! by the node's last sample and counted), runs the controller if a run is
+//! on, and sends the three setpoints (`Hold` when no run is on).
+//!
+//! Supervision: a node whose heartbeat is older than three heartbeat periods,
+//! or that missed `max_missed` samples in a row, is lost; the session then
+//! sends every node to its safe state (NMT Stop) and stays faulted until
+//! [`Session::start`] is called again. [`Session::estop`] does the same on
+//! request.
+//!
+//! Every frame sent and received passes the session's [`FrameTap`], which is
+//! how the MCAP recorder sees the traffic.
+
+use std::time::{Duration, Instant};
+
+use nalgebra::Vector3;
+use pamrig_protocol::{
+    Message, NmtCommand, NmtCommandSpecifier, NmtState, NmtTarget, NodeId, NodeSample,
+    NodeSetpoint, SetpointMode, SyncCounter,
+};
+use pamrig_sim::PlantFile;
+use pamrig_sim::bus::{BusConfig, VirtualBus, VirtualEndpoint};
+use pamrig_sim::rig::Rig;
+use pamrig_sim::transport::{SocketCanTransport, Transport, TransportError};
+use socketcan::{CanAnyFrame, CanFrame};
+
+use crate::control::controller::{ControlOutput, Controller};
+use crate::control::trajectory::Reference;
+
+/// The driver nodes' ids, muscle 1..3.
+pub const NODES: [u8; 3] = [1, 2, 3];
+
+/// Heartbeat period the nodes use, s.
+pub const HEARTBEAT_PERIOD_S: f64 = 0.1;
+
+/// Which way a frame went, seen from the host.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Direction {
+    /// Received by the host.
+    Rx,
+    /// Sent by the host.
+    Tx,
+}
+
+/// Sees every frame the session sends and receives: direction, time (s, the
+/// link's clock) and the frame.
+pub type FrameTap = Box<dyn FnMut(Direction, f64, &CanAnyFrame) + Send>;
+
+/// The host's connection to the nodes.
+pub trait Link: Send {
+    /// Where the nodes are, in words: "built-in simulated rig", "can0".
+    fn describe(&self) -> String;
+    /// Interface name for records ("sim" on the built-in rig).
+    fn iface(&self) -> &str;
+    /// The link's clock, s: simulated time on the built-in rig, time since
+    /// opening on an interface.
+    fn time_s(&self) -> f64;
+    /// Sends one frame.
+    fn send(&mut self, frame: &CanAnyFrame) -> Result<(), TransportError>;
+    /// Lets the other side handle what was sent: on the built-in rig the
+    /// rig runs (a SYNC advances it one period); on an interface nothing.
+    fn settle(&mut self) -> Result<(), TransportError>;
+    /// The next received frame with its time, waiting at most until
+    /// `deadline` (`None`: do not wait).
+    fn recv(
+        &mut self,
+        deadline: Option<Instant>,
+    ) -> Result<Option<(f64, CanAnyFrame)>, TransportError>;
+    /// Until when the samples of a SYNC sent now are waited for (`None`:
+    /// take what is there, the lockstep rig has answered already).
+    fn sample_deadline(&self) -> Option<Instant>;
+    /// Waits until the next SYNC is due (real time) or returns at once.
+    fn pace(&mut self);
+    /// The built-in rig, if this is it.
+    fn rig(&self) -> Option<&BuiltinRig> {
+        None
+    }
+    /// The built-in rig, for faults switched at run time.
+    fn rig_mut(&mut self) -> Option<&mut BuiltinRig> {
+        None
+    }
+}
+
+/// The built-in simulated rig: plant, three nodes and the host's port on one in-process bus.
+pub struct BuiltinRig {
+    bus: VirtualBus,
+    port: VirtualEndpoint,
+    rig: Rig,
+}
+
+impl BuiltinRig {
+    /// The rig of `plant`, for a host that sends SYNC every `sync_period_s`.
+    pub fn new(plant: &PlantFile, sync_period_s: f64) -> Self {
+        let bus = VirtualBus::new(BusConfig {
+            seed: plant.seed,
+            ..BusConfig::default()
+        });
+        let port = bus.endpoint("host");
+        let ports: Vec<Box<dyn Transport>> = NODES
+            .iter()
+            .map(|n| Box::new(bus.endpoint(&format!("node{n}"))) as Box<dyn Transport>)
+            .collect();
+        let rig = Rig::new(plant, ports, sync_period_s);
+        Self { bus, port, rig }
+    }
+
+    /// The plant and its nodes.
+    pub fn rig(&self) -> &Rig {
+        &self.rig
+    }
+
+    /// The plant and its nodes, for faults switched at run time.
+    pub fn rig_mut(&mut self) -> &mut Rig {
+        &mut self.rig
+    }
+
+    /// The in-process bus (frame loss, muted nodes, counters).
+    pub fn bus(&self) -> &VirtualBus {
+        &self.bus
+    }
+}
+
+impl Link for BuiltinRig {
+    fn describe(&self) -> String {
+        "built-in simulated rig".to_owned()
+    }
+
+    fn iface(&self) -> &str {
+        "sim"
+    }
+
+    fn time_s(&self) -> f64 {
+        self.rig.plant().time_s()
+    }
+
+    fn send(&mut self, frame: &CanAnyFrame) -> Result<(), TransportError> {
+        self.port.send(frame)
+    }
+
+    fn settle(&mut self) -> Result<(), TransportError> {
+        self.bus.set_time_s(self.rig.plant().time_s());
+        self.rig.service_lockstep()?;
+        Ok(())
+    }
+
+    fn recv(
+        &mut self,
+        _deadline: Option<Instant>,
+    ) -> Result<Option<(f64, CanAnyFrame)>, TransportError> {
+        Ok(self.port.try_recv().map(|item| (item.t_s, item.frame)))
+    }
+
+    fn sample_deadline(&self) -> Option<Instant> {
+        None
+    }
+
+    fn pace(&mut self) {}
+
+    fn rig(&self) -> Option<&BuiltinRig> {
+        Some(self)
+    }
+
+    fn rig_mut(&mut self) -> Option<&mut BuiltinRig> {
+        Some(self)
+    }
+}
+
+/// How the host keeps time on an interface.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Pacing {
+    /// SYNC every period of the wall clock; samples are waited for until
+    /// half a period after their SYNC.
+    Realtime,
+    /// The next SYNC goes out as soon as the samples of the last one are in
+    /// (or `timeout` passed): for a simulated rig in lockstep on the other
+    /// side of the interface.
+    Lockstep {
+        /// How long to wait for a cycle's samples.
+        timeout: Duration,
+    },
+}
+
+/// The nodes on a SocketCAN interface.
+pub struct CanLink {
+    transport: SocketCanTransport,
+    iface: String,
+    opened: Instant,
+    period: Duration,
+    pacing: Pacing,
+    next_sync: Instant,
+    last_sync: Instant,
+}
+
+impl CanLink {
+    /// Opens `iface` (classic CAN) for a SYNC period of `sync_period_s`.
+    pub fn open(iface: &str, sync_period_s: f64, pacing: Pacing) -> Result<Self, TransportError> {
+        let transport = SocketCanTransport::open(iface, false)?;
+        let now = Instant::now();
+        Ok(Self {
+            transport,
+            iface: iface.to_owned(),
+            opened: now,
+            period: Duration::from_secs_f64(sync_period_s.max(1e-4)),
+            pacing,
+            next_sync: now,
+            last_sync: now,
+        })
+    }
+}
+
+impl Link for CanLink {
+    fn describe(&self) -> String {
+        match self.pacing {
+            Pacing::Realtime => format!("{} (real time)", self.iface),
+            Pacing::Lockstep { .. } => format!("{} (lockstep)", self.iface),
+        }
+    }
+
+    fn iface(&self) -> &str {
+        &self.iface
+    }
+
+    fn time_s(&self) -> f64 {
+        self.opened.elapsed().as_secs_f64()
+    }
+
+    fn send(&mut self, frame: &CanAnyFrame) -> Result<(), TransportError> {
+        if is_sync(frame) {
+            self.last_sync = Instant::now();
+        }
+        self.transport.send(frame)
+    }
+
+    fn settle(&mut self) -> Result<(), TransportError> {
+        Ok(())
+    }
+
+    fn recv(
+        &mut self,
+        deadline: Option<Instant>,
+    ) -> Result<Option<(f64, CanAnyFrame)>, TransportError> {
+        let item = match deadline {
+            None => self.transport.try_recv()?,
+            Some(d) => {
+                let left = d.saturating_duration_since(Instant::now());
+                if left.is_zero() {
+                    self.transport.try_recv()?
+                } else {
+                    self.transport.recv_timeout(left)?
+                }
+            }
+        };
+        Ok(item.map(|item| (self.time_s(), item.frame)))
+    }
+
+    fn sample_deadline(&self) -> Option<Instant> {
+        Some(match self.pacing {
+            Pacing::Realtime => self.last_sync + self.period / 2,
+            Pacing::Lockstep { timeout } => self.last_sync + timeout,
+        })
+    }
+
+    fn pace(&mut self) {
+        if self.pacing == Pacing::Realtime {
+            let now = Instant::now();
+            if self.next_sync > now {
+                std::thread::sleep(self.next_sync - now);
+            }
+            // A late cycle does not make the next ones come faster.
+            self.next_sync = self.next_sync.max(now) + self.period;
+        }
+    }
+}
+
+fn is_sync(frame: &CanAnyFrame) -> bool {
+    !matches!(frame, CanAnyFrame::Error(_))
+        && matches!(Message::decode(frame), Ok(Message::Sync(_)))
+}
+
+/// Where a session stands.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SessionState {
+    /// Waiting for every node's boot-up or heartbeat.
+    Booting,
+    /// Every node is there, none started.
+    Ready,
+    /// Nodes operational, valves held closed, no controller.
+    Holding,
+    /// The controller runs.
+    Running,
+    /// Every node was sent to its safe state on request.
+    EStopped,
+    /// Every node was sent to its safe state after a supervision fault.
+    Faulted,
+}
+
+impl SessionState {
+    /// The state in words.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Booting => "booting",
+            Self::Ready => "ready",
+            Self::Holding => "holding",
+            Self::Running => "running",
+            Self::EStopped => "e-stopped",
+            Self::Faulted => "faulted",
+        }
+    }
+
+    fn expects_samples(self) -> bool {
+        matches!(self, Self::Holding | Self::Running)
+    }
+}
+
+/// Supervision settings.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Supervision {
+    /// SYNC period, s.
+    pub sync_period_s: f64,
+    /// Consecutive missed samples of one node that stop the run.
+    pub max_missed: u32,
+    /// Heartbeat age that makes a node lost, s.
+    pub heartbeat_timeout_s: f64,
+}
+
+impl Default for Supervision {
+    fn default() -> Self {
+        Self {
+            sync_period_s: 0.002,
+            max_missed: 10,
+            heartbeat_timeout_s: 3.0 * HEARTBEAT_PERIOD_S,
+        }
+    }
+}
+
+/// What the host knows of one node.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct NodeView {
+    /// The node's id.
+    pub id: u8,
+    /// NMT state from its last heartbeat.
+    pub nmt: Option<NmtState>,
+    /// Time of its last heartbeat, s (link clock).
+    pub heartbeat_at_s: Option<f64>,
+    /// Its last sample.
+    pub sample: Option<NodeSample>,
+    /// Whether the sample of this cycle arrived.
+    pub fresh: bool,
+    /// Consecutive cycles without its sample.
+    pub missed_run: u32,
+    /// Its emergencies since the session began, in words.
+    pub emergencies: Vec<String>,
+    /// The node's error code is non-zero (its last EMCY reported a fault).
+    pub in_error: bool,
+    /// The last setpoint sent to it.
+    pub setpoint: Option<NodeSetpoint>,
+}
+
+impl NodeView {
+    /// Heartbeat age at `now_s`, s.
+    pub fn heartbeat_age_s(&self, now_s: f64) -> Option<f64> {
+        self.heartbeat_at_s.map(|t| (now_s - t).max(0.0))
+    }
+}
+
+/// Counters of the session.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct SessionStats {
+    /// SYNC cycles run.
+    pub cycles: u64,
+    /// Frames received.
+    pub frames_rx: u64,
+    /// Frames sent.
+    pub frames_tx: u64,
+    /// Received frames that are not of the protocol (bad id, length or content).
+    pub rejected_frames: u64,
+    /// Error frames received.
+    pub error_frames: u64,
+    /// Samples that did not arrive in their cycle.
+    pub missed_samples: u64,
+}
+
+/// What one cycle did.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Cycle {
+    /// Link time at the SYNC, s.
+    pub t_s: f64,
+    /// The SYNC counter.
+    pub sync: SyncCounter,
+    /// The session's state after the cycle.
+    pub state: SessionState,
+    /// The controller's output, if it ran.
+    pub control: Option<ControlOutput>,
+    /// The last sample of each node (this cycle's if fresh).
+    pub samples: [Option<NodeSample>; 3],
+    /// Whether each sample is this cycle's.
+    pub fresh: [bool; 3],
+}
+
+/// Why the session cannot go on.
+#[derive(Debug, thiserror::Error)]
+pub enum SessionError {
+    /// A node did not boot.
+    #[error("node {0} sent no boot-up message or heartbeat within {1:.1} s")]
+    NoBootUp(u8, f64),
+    /// The link failed.
+    #[error(transparent)]
+    Transport(#[from] TransportError),
+}
+
+/// The host's session with the three nodes.
+pub struct Session {
+    link: Box<dyn Link>,
+    tap: Option<FrameTap>,
+    supervision: Supervision,
+    sync: SyncCounter,
+    state: SessionState,
+    nodes: [NodeView; 3],
+    stats: SessionStats,
+    faults: Vec<String>,
+    controller: Option<Controller>,
+    start_cycle: u64,
+}
+
+impl Session {
+    /// A session on `link`.
+    pub fn new(link: Box<dyn Link>, supervision: Supervision) -> Self {
+        Self {
+            link,
+            tap: None,
+            supervision,
+            sync: SyncCounter::FIRST,
+            state: SessionState::Booting,
+            nodes: NODES.map(|id| NodeView {
+                id,
+                ..NodeView::default()
+            }),
+            stats: SessionStats::default(),
+            faults: Vec::new(),
+            controller: None,
+            start_cycle: 0,
+        }
+    }
+
+    /// Sets the tap that sees every frame.
+    pub fn set_tap(&mut self, tap: Option<FrameTap>) {
+        self.tap = tap;
+    }
+
+    /// The link.
+    pub fn link(&self) -> &dyn Link {
+        self.link.as_ref()
+    }
+
+    /// The link, for the built-in rig's run-time faults.
+    pub fn link_mut(&mut self) -> &mut dyn Link {
+        self.link.as_mut()
+    }
+
+    /// Where the session stands.
+    pub fn state(&self) -> SessionState {
+        self.state
+    }
+
+    /// The nodes as the host sees them.
+    pub fn nodes(&self) -> &[NodeView; 3] {
+        &self.nodes
+    }
+
+    /// Counters.
+    pub fn stats(&self) -> SessionStats {
+        self.stats
+    }
+
+    /// Faults and emergencies so far, in words.
+    pub fn faults(&self) -> &[String] {
+        &self.faults
+    }
+
+    /// The link's clock, s.
+    pub fn time_s(&self) -> f64 {
+        self.link.time_s()
+    }
+
+    /// The controller of the run, if one is on.
+    pub fn controller(&self) -> Option<&Controller> {
+        self.controller.as_ref()
+    }
+
+    /// The controller of the run, to change its gains between cycles.
+    pub fn controller_mut(&mut self) -> Option<&mut Controller> {
+        self.controller.as_mut()
+    }
+
+    fn send(&mut self, m: Message) -> Result<(), SessionError> {
+        // Every message the host sends is in range by construction; one that
+        // is not is saturated by the encoder, never refused.
+        let Ok(e) = m.encode::<CanFrame>() else {
+            return Ok(());
+        };
+        let frame = CanAnyFrame::from(e.frame);
+        self.link.send(&frame)?;
+        self.stats.frames_tx += 1;
+        if let Some(tap) = &mut self.tap {
+            tap(Direction::Tx, self.link.time_s(), &frame);
+        }
+        Ok(())
+    }
+
+    fn nmt(&mut self, command: NmtCommandSpecifier, target: NmtTarget) -> Result<(), SessionError> {
+        self.send(Message::Nmt(NmtCommand { command, target }))
+    }
+
+    fn handle(&mut self, t_s: f64, frame: &CanAnyFrame, fresh: &mut [bool; 3]) {
+        self.stats.frames_rx += 1;
+        if let Some(tap) = &mut self.tap {
+            tap(Direction::Rx, t_s, frame);
+        }
+        if matches!(frame, CanAnyFrame::Error(_)) {
+            self.stats.error_frames += 1;
+            return;
+        }
+        let Ok(m) = Message::decode(frame) else {
+            self.stats.rejected_frames += 1;
+            return;
+        };
+        let index = m
+            .node()
+            .and_then(|n| NODES.iter().position(|id| *id == n.get()));
+        match (m, index) {
+            // A sample of an earlier SYNC came too late for its cycle.
+            (Message::Sample(_, s), Some(i)) if s.sync == self.sync => {
+                self.nodes[i].sample = Some(s);
+                fresh[i] = true;
+            }
+            (Message::Heartbeat(_, h), Some(i)) => {
+                self.nodes[i].nmt = Some(h.state);
+                self.nodes[i].heartbeat_at_s = Some(t_s);
+            }
+            (Message::Emergency(n, e), Some(i)) => {
+                let in_error = e.code != pamrig_protocol::ErrorCode::NO_ERROR;
+                self.nodes[i].in_error = in_error;
+                if in_error {
+                    let text = format!("node {n}: EMCY 0x{:04X} {}", e.code.0, e.code.describe());
+                    self.nodes[i].emergencies.push(text.clone());
+                    self.faults.push(text);
+                }
+            }
+            // Messages of nodes that are not ours, and host messages another
+            // master sends, are not the host's business.
+            _ => {}
+        }
+    }
+
+    /// Sends SYNCs until every node has sent its boot-up or a heartbeat, at
+    /// most `timeout_s` of link time (or of wall clock, whichever is first).
+    pub fn boot(&mut self, timeout_s: f64) -> Result<(), SessionError> {
+        let wall = Instant::now();
+        let t0 = self.link.time_s();
+        loop {
+            self.cycle(None)?;
+            if self.nodes.iter().all(|n| n.nmt.is_some()) {
+                self.state = SessionState::Ready;
+                return Ok(());
+            }
+            let waited = (self.link.time_s() - t0).max(wall.elapsed().as_secs_f64());
+            if waited > timeout_s {
+                let missing = self.nodes.iter().find(|n| n.nmt.is_none());
+                return Err(SessionError::NoBootUp(
+                    missing.map_or(0, |n| n.id),
+                    timeout_s,
+                ));
+            }
+        }
+    }
+
+    /// Starts every node and holds (valves closed) until [`run`](Self::run).
+    pub fn start(&mut self) -> Result<(), SessionError> {
+        self.nmt(NmtCommandSpecifier::Start, NmtTarget::All)?;
+        self.link.settle()?;
+        for n in &mut self.nodes {
+            n.missed_run = 0;
+        }
+        self.state = SessionState::Holding;
+        self.start_cycle = self.stats.cycles;
+        Ok(())
+    }
+
+    /// Runs `controller` from the next cycle on (nodes must be started).
+    pub fn run(&mut self, controller: Controller) {
+        self.controller = Some(controller);
+        if self.state == SessionState::Holding {
+            self.state = SessionState::Running;
+        }
+    }
+
+    /// Ends the run: the controller stops, the valves are held closed.
+    pub fn hold(&mut self) {
+        self.controller = None;
+        if self.state == SessionState::Running {
+            self.state = SessionState::Holding;
+        }
+    }
+
+    /// Sends every node to its safe state (NMT Stop to all, twice) and ends the run.
+    pub fn estop(&mut self) -> Result<(), SessionError> {
+        self.stop_all(SessionState::EStopped)
+    }
+
+    fn stop_all(&mut self, state: SessionState) -> Result<(), SessionError> {
+        self.controller = None;
+        self.state = state;
+        // The second copy covers a frame lost on a noisy bus.
+        for _ in 0..2 {
+            self.nmt(NmtCommandSpecifier::Stop, NmtTarget::All)?;
+        }
+        self.link.settle()?;
+        Ok(())
+    }
+
+    /// Sends a node NMT Reset Node; it boots again and stays pre-operational
+    /// until the next [`start`](Self::start).
+    pub fn reset_node(&mut self, id: u8) -> Result<(), SessionError> {
+        let Some(node) = NodeId::new(id) else {
+            return Ok(());
+        };
+        self.nmt(NmtCommandSpecifier::ResetNode, NmtTarget::Node(node))?;
+        self.link.settle()?;
+        Ok(())
+    }
+
+    /// Stops the nodes at the end of a session (NMT Stop), keeping the state.
+    pub fn shutdown(&mut self) -> Result<(), SessionError> {
+        self.nmt(NmtCommandSpecifier::Stop, NmtTarget::All)?;
+        self.link.settle()?;
+        Ok(())
+    }
+
+    /// One SYNC cycle. With a run on, the controller follows `reference`;
+    /// without a run, or with `reference` `None`, the valves are held closed.
+    pub fn cycle(&mut self, reference: Option<&Reference>) -> Result<Cycle, SessionError> {
+        self.link.pace();
+        let sync = self.sync;
+        let t_s = self.link.time_s();
+        self.send(Message::Sync(sync))?;
+        self.link.settle()?;
+        let deadline = self.link.sample_deadline();
+        let expecting = self.state.expects_samples() && self.stats.cycles > self.start_cycle;
+        let mut fresh = [false; 3];
+        loop {
+            while let Some((t, frame)) = self.link.recv(None)? {
+                self.handle(t, &frame, &mut fresh);
+            }
+            let done = !expecting || fresh.iter().all(|f| *f);
+            if done || deadline.is_none_or(|d| Instant::now() >= d) {
+                break;
+            }
+            if let Some((t, frame)) = self.link.recv(deadline)? {
+                self.handle(t, &frame, &mut fresh);
+            }
+        }
+        self.stats.cycles += 1;
+        self.supervise(t_s, expecting, fresh)?;
+
+        let samples = self.nodes.each_ref().map(|n| n.sample);
+        let mut control = None;
+        if self.state.expects_samples() {
+            let mode_and_out = match (&mut self.controller, reference, samples) {
+                (Some(c), Some(r), [Some(a), Some(b), Some(c3)])
+                    if self.state == SessionState::Running =>
+                {
+                    let x = Vector3::new(
+                        f64::from(a.contraction_m),
+                        f64::from(b.contraction_m),
+                        f64::from(c3.contraction_m),
+                    );
+                    let p = Vector3::new(
+                        f64::from(a.pressure_pa),
+                        f64::from(b.pressure_pa),
+                        f64::from(c3.pressure_pa),
+                    );
+                    Some(c.step(t_s, &x, &p, r))
+                }
+                _ => None,
+            };
+            for (i, id) in NODES.into_iter().enumerate() {
+                let Some(node) = NodeId::new(id) else {
+                    continue;
+                };
+                let setpoint = match &mode_and_out {
+                    Some(out) => NodeSetpoint {
+                        p_d_pa: out.setpoints[i].p_d_pa as f32,
+                        p_dot_dc_pa_s: out.setpoints[i].p_dot_dc_pa_s as f32,
+                        coupling_m3_s: out.setpoints[i].coupling_m3_s as f32,
+                        sync,
+                        mode: SetpointMode::Control,
+                    },
+                    None => NodeSetpoint {
+                        p_d_pa: 0.0,
+                        p_dot_dc_pa_s: 0.0,
+                        coupling_m3_s: 0.0,
+                        sync,
+                        mode: SetpointMode::Hold,
+                    },
+                };
+                self.nodes[i].setpoint = Some(setpoint);
+                self.send(Message::Setpoint(node, setpoint))?;
+            }
+            self.link.settle()?;
+            control = mode_and_out;
+        }
+        self.sync = sync.next();
+        Ok(Cycle {
+            t_s,
+            sync,
+            state: self.state,
+            control,
+            samples,
+            fresh,
+        })
+    }
+
+    fn supervise(
+        &mut self,
+        t_s: f64,
+        expecting: bool,
+        fresh: [bool; 3],
+    ) -> Result<(), SessionError> {
+        for (n, f) in self.nodes.iter_mut().zip(fresh) {
+            n.fresh = f;
+            if !expecting {
+                continue;
+            }
+            if f {
+                n.missed_run = 0;
+            } else {
+                n.missed_run += 1;
+                self.stats.missed_samples += 1;
+            }
+        }
+        if !matches!(
+            self.state,
+            SessionState::Ready | SessionState::Holding | SessionState::Running
+        ) {
+            return Ok(());
+        }
+        let mut lost = Vec::new();
+        for n in &self.nodes {
+            if n.missed_run >= self.supervision.max_missed {
+                lost.push(format!(
+                    "node {}: {} consecutive samples missed",
+                    n.id, n.missed_run
+                ));
+            }
+            match n.heartbeat_age_s(t_s) {
+                Some(age) if age > self.supervision.heartbeat_timeout_s => lost.push(format!(
+                    "node {}: no heartbeat for {:.0} ms, node lost",
+                    n.id,
+                    age * 1e3
+                )),
+                _ => {}
+            }
+        }
+        if !lost.is_empty() {
+            self.faults.extend(lost);
+            self.faults
+                .push("every node sent to its safe state (NMT Stop)".to_owned());
+            self.stop_all(SessionState::Faulted)?;
+        }
+        Ok(())
+    }
+}
