@@ -76,6 +76,10 @@ struct RunArgs {
     /// Run against nodes on this SocketCAN interface instead of the built-in rig.
     #[arg(long, value_name = "IFACE")]
     can: Option<String>,
+    /// With --can: send SYNC on the wall clock (real time) instead of in
+    /// lockstep with a simulated rig on the interface.
+    #[arg(long, requires = "can")]
+    realtime: bool,
     /// Plant file of the built-in rig.
     #[arg(long, value_name = "FILE")]
     plant: Option<std::path::PathBuf>,
@@ -190,15 +194,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
 fn run_experiment(args: RunArgs, mut out: impl Write) -> anyhow::Result<()> {
     use pamrig::control::config::{ControllerConfig, ControllerKind};
     use pamrig::control::trajectory::Trajectory;
-    use pamrig::runner::{RunSpec, run_builtin};
+    use pamrig::runner::{RunSpec, run_builtin, run_on};
+    use pamrig::session::{CanLink, Pacing};
     use pamrig_sim::PlantFile;
     use pamrig_sim::faults::FaultSpec;
 
-    if let Some(iface) = &args.can {
-        anyhow::bail!(
-            "running against nodes on {iface} is not built yet; leave out --can for the built-in rig"
-        );
-    }
     if args.log.is_some() {
         anyhow::bail!("--log (MCAP recording) is not built yet");
     }
@@ -278,14 +278,31 @@ fn run_experiment(args: RunArgs, mut out: impl Write) -> anyhow::Result<()> {
             indicatif::ProgressStyle::with_template("{msg} [{bar:40}] {percent}% ({eta})")
                 .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
         );
-        bar.set_message(format!("{controller:?} on the built-in rig"));
+        bar.set_message(match &args.can {
+            None => format!("{controller:?} on the built-in rig"),
+            Some(iface) => format!("{controller:?} on {iface}"),
+        });
         bar
     });
-    let result = run_builtin(&spec, |f| {
+    let progress = |f: f64| {
         if let Some(b) = &bar {
             b.set_position((f * 1000.0) as u64);
         }
-    })?;
+    };
+    let result = match &args.can {
+        None => run_builtin(&spec, progress)?,
+        Some(iface) => {
+            let pacing = if args.realtime {
+                Pacing::Realtime
+            } else {
+                Pacing::Lockstep {
+                    timeout: std::time::Duration::from_secs(1),
+                }
+            };
+            let link = CanLink::open(iface, spec.sync_period_s, pacing)?;
+            run_on(&spec, Box::new(link), None, progress)?
+        }
+    };
     if let Some(b) = bar {
         b.finish_and_clear();
     }
@@ -319,5 +336,8 @@ fn run_experiment(args: RunArgs, mut out: impl Write) -> anyhow::Result<()> {
         }
     }
     out.flush()?;
-    Ok(())
+    match &result.aborted {
+        Some(why) => anyhow::bail!("{why}: {}", result.faults.join("; ")),
+        None => Ok(()),
+    }
 }

@@ -79,6 +79,8 @@ pub struct RunResult {
     pub duration_s: f64,
     /// Frames the host sent and received.
     pub frames: u64,
+    /// Why the run ended before its time, if it did (see `faults`).
+    pub aborted: Option<String>,
     /// Trace rows, if asked for.
     pub trace: Vec<TraceRow>,
 }
@@ -147,6 +149,7 @@ pub fn run_on(
     let mut max_pressure_pa: f64 = 0.0;
     let mut cycles_run = 0u64;
     let mut trace = Vec::new();
+    let mut aborted = None;
     for k in 0..cycles {
         let settling = k < settle_cycles;
         let t = (k as f64 - settle_cycles as f64) * spec.sync_period_s;
@@ -157,6 +160,10 @@ pub fn run_on(
         };
         let cycle = session.cycle(Some(&reference))?;
         if cycle.state != SessionState::Running {
+            aborted = Some(format!(
+                "run stopped at t = {t:.3} s: session {}",
+                cycle.state.name()
+            ));
             break;
         }
         let (Some(out), [Some(a), Some(b), Some(c)]) = (cycle.control, cycle.samples) else {
@@ -218,6 +225,7 @@ pub fn run_on(
         },
         duration_s: cycles_run as f64 * spec.sync_period_s,
         frames: stats.frames_rx + stats.frames_tx,
+        aborted,
         trace,
     })
 }

@@ -624,11 +624,17 @@ impl Session {
     }
 
     /// Sends a node NMT Reset Node; it boots again and stays pre-operational
-    /// until the next [`start`](Self::start).
+    /// until the next [`start`](Self::start). A run on ends: the session is
+    /// ready again and sends no setpoints, so the other nodes' watchdogs put
+    /// them in their safe state until the next start.
     pub fn reset_node(&mut self, id: u8) -> Result<(), SessionError> {
         let Some(node) = NodeId::new(id) else {
             return Ok(());
         };
+        if matches!(self.state, SessionState::Holding | SessionState::Running) {
+            self.controller = None;
+            self.state = SessionState::Ready;
+        }
         self.nmt(NmtCommandSpecifier::ResetNode, NmtTarget::Node(node))?;
         self.link.settle()?;
         Ok(())

@@ -1,0 +1,180 @@
+//! The host session on the built-in rig: boot, start, e-stop, lost nodes, reset, determinism.
+
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use pamrig::control::config::{ControllerConfig, ControllerKind};
+use pamrig::control::controller::Controller;
+use pamrig::control::model::NominalModel;
+use pamrig::control::trajectory::Trajectory;
+use pamrig::runner::{RunSpec, run_builtin};
+use pamrig::session::{BuiltinRig, Session, SessionState, Supervision};
+use pamrig_protocol::NmtState;
+use pamrig_sim::PlantFile;
+
+fn plant() -> PlantFile {
+    PlantFile::default_plant().unwrap()
+}
+
+fn running_session(supervision: Supervision) -> Session {
+    let plant = plant();
+    let mut s = Session::new(Box::new(BuiltinRig::new(&plant, 0.002)), supervision);
+    s.boot(1.0).unwrap();
+    assert_eq!(s.state(), SessionState::Ready);
+    s.start().unwrap();
+    s.cycle(None).unwrap();
+    let config = ControllerConfig::paper().unwrap();
+    s.run(Controller::new(
+        ControllerKind::Diarc,
+        &config,
+        NominalModel::new(&plant.nominal),
+        plant.nominal.air.supply_pa_gauge,
+    ));
+    s
+}
+
+fn rig_states(s: &Session) -> Vec<NmtState> {
+    let rig = s.link().rig().expect("built-in rig");
+    rig.rig().nodes().iter().map(|n| n.nmt_state()).collect()
+}
+
+fn hold_reference() -> pamrig::control::trajectory::Reference {
+    Trajectory::Hold {
+        theta_rad: [0.0, 0.0],
+    }
+    .at(0.0)
+}
+
+#[test]
+fn a_started_session_gets_three_samples_per_cycle() {
+    let mut s = running_session(Supervision::default());
+    let r = hold_reference();
+    for _ in 0..100 {
+        let c = s.cycle(Some(&r)).unwrap();
+        assert_eq!(c.fresh, [true; 3]);
+        assert!(c.control.is_some());
+    }
+    assert_eq!(s.stats().missed_samples, 0);
+    assert_eq!(s.stats().rejected_frames, 0);
+    assert_eq!(rig_states(&s), vec![NmtState::Operational; 3]);
+}
+
+#[test]
+fn estop_sends_every_node_to_its_safe_state() {
+    let mut s = running_session(Supervision::default());
+    let r = hold_reference();
+    for _ in 0..200 {
+        s.cycle(Some(&r)).unwrap();
+    }
+    s.estop().unwrap();
+    assert_eq!(s.state(), SessionState::EStopped);
+    assert!(s.controller().is_none());
+    let c = s.cycle(Some(&r)).unwrap();
+    assert!(c.control.is_none(), "no control after an e-stop");
+    assert_eq!(rig_states(&s), vec![NmtState::Stopped; 3]);
+    // The stopped nodes keep sending heartbeats and say so.
+    for _ in 0..60 {
+        s.cycle(Some(&r)).unwrap();
+    }
+    assert!(s.nodes().iter().all(|n| n.nmt == Some(NmtState::Stopped)));
+    assert_eq!(s.state(), SessionState::EStopped);
+}
+
+#[test]
+fn a_silent_node_is_lost_and_every_node_goes_safe() {
+    let mut s = running_session(Supervision::default());
+    let r = hold_reference();
+    for _ in 0..50 {
+        s.cycle(Some(&r)).unwrap();
+    }
+    s.link().rig().unwrap().bus().set_muted("node2", true);
+    let t_muted = s.time_s();
+    while s.state() == SessionState::Running {
+        s.cycle(Some(&r)).unwrap();
+        assert!(s.time_s() - t_muted < 0.1, "not noticed within 100 ms");
+    }
+    assert_eq!(s.state(), SessionState::Faulted);
+    assert!(
+        s.faults().iter().any(|f| f.starts_with("node 2:")),
+        "{:?}",
+        s.faults()
+    );
+    let states = rig_states(&s);
+    assert_eq!(states[0], NmtState::Stopped);
+    assert_eq!(states[2], NmtState::Stopped);
+}
+
+#[test]
+fn a_missing_heartbeat_is_noticed_within_three_periods() {
+    // Samples are not counted here, so only the heartbeat can tell.
+    let mut s = running_session(Supervision {
+        max_missed: u32::MAX,
+        ..Supervision::default()
+    });
+    let r = hold_reference();
+    for _ in 0..50 {
+        s.cycle(Some(&r)).unwrap();
+    }
+    s.link().rig().unwrap().bus().set_muted("node3", true);
+    let t_muted = s.time_s();
+    while s.state() == SessionState::Running {
+        s.cycle(Some(&r)).unwrap();
+        assert!(s.time_s() - t_muted < 0.45, "not noticed within 3 periods");
+    }
+    assert_eq!(s.state(), SessionState::Faulted);
+    assert!(
+        s.faults()
+            .iter()
+            .any(|f| f.starts_with("node 3: no heartbeat")),
+        "{:?}",
+        s.faults()
+    );
+}
+
+#[test]
+fn a_reset_node_boots_again_and_is_started_again() {
+    let mut s = running_session(Supervision::default());
+    let r = hold_reference();
+    s.hold();
+    for _ in 0..20 {
+        s.cycle(Some(&r)).unwrap();
+    }
+    s.reset_node(1).unwrap();
+    assert_eq!(s.state(), SessionState::Ready);
+    for _ in 0..50 {
+        s.cycle(None).unwrap();
+    }
+    assert_eq!(rig_states(&s)[0], NmtState::PreOperational);
+    assert_eq!(s.state(), SessionState::Ready, "{:?}", s.faults());
+    s.start().unwrap();
+    for _ in 0..5 {
+        s.cycle(None).unwrap();
+    }
+    assert_eq!(rig_states(&s), vec![NmtState::Operational; 3]);
+}
+
+#[test]
+fn the_same_seed_gives_the_same_run() {
+    let spec = RunSpec {
+        controller: ControllerKind::Diarc,
+        config: ControllerConfig::paper().unwrap(),
+        trajectory: Trajectory::Sine {
+            amplitude_rad: [3f64.to_radians(), 5f64.to_radians()],
+            period_s: 15.0,
+            phase_rad: [0.0, 0.0],
+        },
+        duration_s: 1.0,
+        plant: plant(),
+        sync_period_s: 0.002,
+        max_missed: 10,
+        trace_every: 0,
+        settle_s: 0.2,
+    };
+    let a = run_builtin(&spec, |_| {}).unwrap();
+    let b = run_builtin(&spec, |_| {}).unwrap();
+    assert_eq!(a.indexes, b.indexes);
+    assert_eq!(a.frames, b.frames);
+    let mut other = spec.clone();
+    other.plant.seed += 1;
+    let c = run_builtin(&other, |_| {}).unwrap();
+    assert_ne!(a.indexes, c.indexes, "the seed must matter");
+}
