@@ -1,4 +1,4 @@
-//! Prints a closed-loop trace: `cargo run --release -p pamrig --example trace -- [diarc|darc] [seconds]`.
+//! Prints a closed-loop trace: `cargo run --release -p pamrig --example trace -- [diarc|darc] [seconds] [config.toml] [every]`.
 #![allow(clippy::unwrap_used, clippy::print_stdout, missing_docs)]
 use pamrig::control::config::{ControllerConfig, ControllerKind};
 use pamrig::control::trajectory::Trajectory;
@@ -15,13 +15,16 @@ fn main() {
     let duration_s = args.get(2).and_then(|d| d.parse().ok()).unwrap_or(20.0);
     let spec = RunSpec {
         controller,
-        config: ControllerConfig::paper().unwrap(),
+        config: match args.get(3) {
+            Some(path) => ControllerConfig::load(std::path::Path::new(path)).unwrap(),
+            None => ControllerConfig::paper().unwrap(),
+        },
         trajectory: Trajectory::paper_sine(),
         duration_s,
         plant: PlantFile::default_plant().unwrap(),
         sync_period_s: 0.002,
         max_missed: 10,
-        trace_every: 100,
+        trace_every: args.get(4).and_then(|e| e.parse().ok()).unwrap_or(100),
         settle_s: 3.0,
     };
     let r = run_builtin(&spec, |_| {}).unwrap();
@@ -45,6 +48,28 @@ fn main() {
             row.dc1[0],
             row.dc1[1]
         );
+    }
+    let skip_s: f64 = std::env::var("SKIP_S")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(0.0);
+    for axis in 0..2 {
+        let worst = r
+            .trace
+            .iter()
+            .filter(|row| row.t_s >= skip_s)
+            .max_by(|a, b| {
+                let e =
+                    |row: &pamrig::runner::TraceRow| (row.theta[axis] - row.theta_d[axis]).abs();
+                e(a).total_cmp(&e(b))
+            });
+        if let Some(row) = worst {
+            println!(
+                "largest error about axis {axis}: {:.3} deg at t = {:.3} s",
+                (row.theta[axis] - row.theta_d[axis]).to_degrees(),
+                row.t_s
+            );
+        }
     }
     if let Some(last) = r.trace.last() {
         println!("beta at the end: {:?}", last.beta);
