@@ -1,4 +1,5 @@
-//! One DIARC controller step (posture, estimator, control law, allocation) on the host.
+//! One controller step (posture, estimator, control law, allocation) on the host, and the whole
+//! closed loop on the built-in rig (plant, three nodes, bus, session, controller) per simulated second.
 
 #![allow(missing_docs, clippy::unwrap_used)]
 
@@ -37,5 +38,34 @@ fn bench(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, bench);
+fn closed_loop(c: &mut Criterion) {
+    use pamrig::runner::{RunSpec, run_builtin};
+    let mut group = c.benchmark_group("closed_loop");
+    group.sample_size(10);
+    for (name, mode) in [
+        ("pwm", pamrig_sim::params::ValveMode::Pwm),
+        ("averaged", pamrig_sim::params::ValveMode::Averaged),
+    ] {
+        let mut plant = PlantFile::default_plant().unwrap();
+        plant.truth.integration.valve_mode = mode;
+        let spec = RunSpec {
+            controller: ControllerKind::Diarc,
+            config: ControllerConfig::paper().unwrap(),
+            trajectory: Trajectory::paper_sine(),
+            duration_s: 1.0,
+            plant,
+            sync_period_s: 0.002,
+            max_missed: 10,
+            trace_every: 0,
+            settle_s: 0.0,
+        };
+        // One simulated second of the run (boot and start included).
+        group.bench_function(format!("one_simulated_second/{name}"), |b| {
+            b.iter(|| std::hint::black_box(run_builtin(&spec, |_| {}).unwrap().indexes))
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench, closed_loop);
 criterion_main!(benches);
