@@ -38,7 +38,9 @@ fn every_shipped_plant_file_loads() {
             "default.toml",
             "dither.toml",
             "low_supply.toml",
-            "mhe4.toml"
+            "mhe4.toml",
+            "variant_a.toml",
+            "variant_b.toml"
         ]
     );
 }

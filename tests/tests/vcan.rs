@@ -1,0 +1,371 @@
+//! The real binaries as separate processes on a kernel vcan0, next to can-utils.
+//!
+//! Every case here needs an interface `vcan0` that is up, and the release
+//! binaries `pamrig` and `pamrig-sim` beside this test's executable (or in
+//! `PAMRIG_BIN_DIR`). They are ignored in the normal suite; `.ci/run` runs
+//! them with `tests/vcan/vm.sh`, which boots a small VM on a kernel without
+//! CAN:
+//!
+//! ```sh
+//! cargo build --release -p pamrig -p pamrig-sim
+//! cargo test --release -p pamrig-tests --test vcan --no-run
+//! tests/vcan/vm.sh -- target/release/deps/vcan-<hash> --ignored --test-threads=1
+//! ```
+
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use std::io::{BufRead, BufReader, Read};
+use std::path::PathBuf;
+use std::process::{Child, Command, Output, Stdio};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+const IFACE: &str = "vcan0";
+
+fn bin(name: &str) -> PathBuf {
+    let dir = match std::env::var_os("PAMRIG_BIN_DIR") {
+        Some(d) => PathBuf::from(d),
+        None => {
+            let exe = std::env::current_exe().unwrap();
+            // target/<profile>/deps/vcan-<hash> → target/<profile>
+            exe.parent().unwrap().parent().unwrap().to_path_buf()
+        }
+    };
+    let path = dir.join(name);
+    assert!(path.exists(), "{} not built", path.display());
+    path
+}
+
+/// A child process killed when dropped.
+struct Proc {
+    child: Child,
+    name: &'static str,
+}
+
+impl Proc {
+    fn spawn(name: &'static str, cmd: &mut Command) -> Self {
+        let child = cmd
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap_or_else(|e| panic!("cannot start {name}: {e}"));
+        Self { child, name }
+    }
+
+    /// Waits at most `timeout` for the process to end; its output.
+    fn wait(mut self, timeout: Duration) -> Output {
+        let start = Instant::now();
+        loop {
+            if self.child.try_wait().unwrap().is_some() {
+                break;
+            }
+            assert!(
+                start.elapsed() < timeout,
+                "{} did not finish within {timeout:?}",
+                self.name
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let mut stdout = Vec::new();
+        let mut stderr = Vec::new();
+        if let Some(mut s) = self.child.stdout.take() {
+            s.read_to_end(&mut stdout).unwrap();
+        }
+        if let Some(mut s) = self.child.stderr.take() {
+            s.read_to_end(&mut stderr).unwrap();
+        }
+        let status = self.child.wait().unwrap();
+        Output {
+            status,
+            stdout,
+            stderr,
+        }
+    }
+
+    /// Stdout lines as they come, on a channel.
+    fn lines(&mut self) -> mpsc::Receiver<String> {
+        let (tx, rx) = mpsc::channel();
+        let out = self.child.stdout.take().unwrap();
+        std::thread::spawn(move || {
+            for line in BufReader::new(out).lines() {
+                let Ok(line) = line else { break };
+                if tx.send(line).is_err() {
+                    break;
+                }
+            }
+        });
+        rx
+    }
+
+    fn kill(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        self.kill();
+    }
+}
+
+/// Waits for a line containing `needle`, at most `timeout`; all lines seen.
+fn wait_line(rx: &mpsc::Receiver<String>, needle: &str, timeout: Duration) -> Vec<String> {
+    let end = Instant::now() + timeout;
+    let mut seen = Vec::new();
+    while let Some(left) = end.checked_duration_since(Instant::now()) {
+        match rx.recv_timeout(left) {
+            Ok(line) => {
+                let hit = line.contains(needle);
+                seen.push(line);
+                if hit {
+                    return seen;
+                }
+            }
+            Err(_) => break,
+        }
+    }
+    panic!("no line with {needle:?} within {timeout:?}; saw {seen:#?}");
+}
+
+fn sim(extra: &[&str]) -> Proc {
+    let mut cmd = Command::new(bin("pamrig-sim"));
+    cmd.args(["--can", IFACE]).args(extra);
+    Proc::spawn("pamrig-sim", &mut cmd)
+}
+
+fn host(args: &[&str]) -> Proc {
+    let mut cmd = Command::new(bin("pamrig"));
+    cmd.arg("run").args(args);
+    Proc::spawn("pamrig run", &mut cmd)
+}
+
+fn json(out: &Output) -> serde_json::Value {
+    let text = String::from_utf8_lossy(&out.stdout);
+    serde_json::from_str(text.trim()).unwrap_or_else(|e| {
+        panic!(
+            "not JSON ({e}): {text}\nstderr: {}",
+            String::from_utf8_lossy(&out.stderr)
+        )
+    })
+}
+
+fn pair(v: &serde_json::Value, key: &str) -> [f64; 2] {
+    let a = v[key].as_array().unwrap();
+    [a[0].as_f64().unwrap(), a[1].as_f64().unwrap()]
+}
+
+const RUN: [&str; 4] = ["--duration-s", "10", "--settle-s", "1"];
+
+#[test]
+#[ignore = "needs vcan0: tests/vcan/vm.sh"]
+fn lockstep_over_vcan_matches_the_in_process_run() {
+    let mut s = sim(&[]);
+    let rx = s.lines();
+    wait_line(&rx, "serving nodes", Duration::from_secs(10));
+    let mut args = vec!["--can", IFACE, "--json"];
+    args.extend(RUN);
+    let over_can = host(&args).wait(Duration::from_secs(300));
+    assert!(
+        over_can.status.success(),
+        "{}",
+        String::from_utf8_lossy(&over_can.stderr)
+    );
+    let mut args = vec!["--json"];
+    args.extend(RUN);
+    let in_process = host(&args).wait(Duration::from_secs(300));
+    assert!(in_process.status.success());
+    let (a, b) = (json(&over_can), json(&in_process));
+    assert_eq!(a["faults"].as_array().unwrap().len(), 0, "{a}");
+    for key in ["l2_e_deg", "e_m_deg", "e_f_deg"] {
+        let (x, y) = (pair(&a, key), pair(&b, key));
+        for k in 0..2 {
+            assert!(
+                (x[k] - y[k]).abs() <= 0.01 * y[k],
+                "{key}[{k}]: {} over vcan, {} in process",
+                x[k],
+                y[k]
+            );
+        }
+    }
+}
+
+#[test]
+#[ignore = "needs vcan0: tests/vcan/vm.sh"]
+fn real_time_over_vcan_runs_without_a_fault() {
+    let mut s = sim(&["--realtime"]);
+    let rx = s.lines();
+    wait_line(&rx, "serving nodes", Duration::from_secs(10));
+    let mut args = vec!["--can", IFACE, "--realtime", "--json"];
+    args.extend(RUN);
+    let out = host(&args).wait(Duration::from_secs(60));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v = json(&out);
+    assert_eq!(v["faults"].as_array().unwrap().len(), 0, "{v}");
+    // The acceptance levels of the in-process suite (host_app/tests/acceptance.rs).
+    let l2 = pair(&v, "l2_e_deg");
+    assert!(l2[0] <= 0.15 && l2[1] <= 0.15, "{v}");
+    assert!(v["max_pressure_pa"].as_f64().unwrap() <= 600e3, "{v}");
+}
+
+#[test]
+#[ignore = "needs vcan0: tests/vcan/vm.sh"]
+fn a_storm_of_random_frames_is_survived() {
+    let mut s = sim(&[]);
+    let rx = s.lines();
+    wait_line(&rx, "serving nodes", Duration::from_secs(10));
+    let mut args = vec!["--can", IFACE, "--json"];
+    args.extend(RUN);
+    let calm = json(&host(&args).wait(Duration::from_secs(300)));
+    drop(s);
+
+    let mut s = sim(&[]);
+    let rx = s.lines();
+    wait_line(&rx, "serving nodes", Duration::from_secs(10));
+    // Random identifiers (the protocol's among them), lengths and data, every 2 ms.
+    let _storm = Proc::spawn(
+        "cangen",
+        Command::new("cangen").args([IFACE, "-g", "2", "-I", "r", "-L", "r", "-D", "r"]),
+    );
+    let out = host(&args).wait(Duration::from_secs(300));
+    assert!(
+        s.child.try_wait().unwrap().is_none(),
+        "the sim died in the storm"
+    );
+    let stormy = json(&out);
+    assert!(out.status.success() || !stormy["faults"].as_array().unwrap().is_empty());
+    for key in ["l2_e_deg", "e_m_deg"] {
+        let (x, y) = (pair(&stormy, key), pair(&calm, key));
+        for k in 0..2 {
+            assert!(
+                x[k] <= 2.0 * y[k],
+                "{key}[{k}]: {} in the storm, {} without",
+                x[k],
+                y[k]
+            );
+        }
+    }
+}
+
+#[test]
+#[ignore = "needs vcan0: tests/vcan/vm.sh"]
+fn a_killed_sim_is_noticed_and_the_host_exits_with_an_error() {
+    let mut s = sim(&["--realtime"]);
+    let rx = s.lines();
+    wait_line(&rx, "serving nodes", Duration::from_secs(10));
+    let mut h = host(&["--can", IFACE, "--realtime", "--duration-s", "30"]);
+    std::thread::sleep(Duration::from_secs(4));
+    s.kill();
+    let killed = Instant::now();
+    let out = std::mem::replace(&mut h, host(&["--help"])).wait(Duration::from_secs(10));
+    let noticed = killed.elapsed();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "exit status {:?}", out.status);
+    assert!(
+        stderr.contains("missed") || stderr.contains("no heartbeat"),
+        "{stderr}"
+    );
+    // Three heartbeat periods, plus the time to stop and exit.
+    assert!(noticed < Duration::from_secs(2), "took {noticed:?}");
+}
+
+#[test]
+#[ignore = "needs vcan0: tests/vcan/vm.sh"]
+fn a_killed_host_trips_every_watchdog() {
+    let mut s = sim(&["--realtime"]);
+    let rx = s.lines();
+    wait_line(&rx, "serving nodes", Duration::from_secs(10));
+    let mut h = host(&["--can", IFACE, "--realtime", "--duration-s", "30"]);
+    std::thread::sleep(Duration::from_secs(4));
+    h.kill();
+    let mut tripped = [false; 3];
+    let end = Instant::now() + Duration::from_secs(5);
+    while !tripped.iter().all(|t| *t) {
+        let left = end
+            .checked_duration_since(Instant::now())
+            .expect("not every watchdog tripped within 5 s");
+        let line = rx.recv_timeout(left).unwrap();
+        for (n, t) in tripped.iter_mut().enumerate() {
+            if line.starts_with(&format!("node {}: watchdog tripped", n + 1)) {
+                assert!(line.contains("safe state"), "{line}");
+                *t = true;
+            }
+        }
+    }
+}
+
+#[test]
+#[ignore = "needs vcan0: tests/vcan/vm.sh"]
+fn canplayer_replays_a_capture_that_pamrig_decodes() {
+    let dir = std::env::temp_dir().join(format!("pamrig-vcan-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let log = dir.join("capture.log");
+    let mut s = sim(&[]);
+    let rx = s.lines();
+    wait_line(&rx, "serving nodes", Duration::from_secs(10));
+    let mut dump = Proc::spawn("candump", Command::new("candump").args(["-L", IFACE]));
+    std::thread::sleep(Duration::from_millis(300));
+    let out = host(&["--can", IFACE, "--duration-s", "1", "--settle-s", "0"])
+        .wait(Duration::from_secs(120));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    std::thread::sleep(Duration::from_millis(300));
+    dump.kill();
+    let mut captured = String::new();
+    dump.child
+        .stdout
+        .take()
+        .unwrap()
+        .read_to_string(&mut captured)
+        .unwrap();
+    drop(s);
+    let frames = captured.lines().count();
+    assert!(frames > 500 * 6, "only {frames} frames captured");
+    std::fs::write(&log, &captured).unwrap();
+
+    // Play it back while a second candump listens, and decode what it heard.
+    let mut listen = Proc::spawn("candump", Command::new("candump").args(["-L", IFACE]));
+    std::thread::sleep(Duration::from_millis(300));
+    let played = Command::new("canplayer")
+        .args(["-I", log.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(played.status.success());
+    std::thread::sleep(Duration::from_millis(300));
+    listen.kill();
+    let mut heard = String::new();
+    listen
+        .child
+        .stdout
+        .take()
+        .unwrap()
+        .read_to_string(&mut heard)
+        .unwrap();
+    assert_eq!(heard.lines().count(), frames);
+    let mut decode = Command::new(bin("pamrig"))
+        .args(["decode", "--json"])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    {
+        use std::io::Write;
+        let mut stdin = decode.stdin.take().unwrap();
+        stdin.write_all(heard.as_bytes()).unwrap();
+    }
+    let decoded = decode.wait_with_output().unwrap();
+    let text = String::from_utf8_lossy(&decoded.stdout);
+    let errors = text.lines().filter(|l| l.starts_with("{\"error\"")).count();
+    assert_eq!(text.lines().count(), frames);
+    assert_eq!(errors, 0, "{}", String::from_utf8_lossy(&decoded.stderr));
+    assert!(text.contains("\"msg\":\"SAMPLE_1\""));
+    let _ = std::fs::remove_dir_all(&dir);
+}
