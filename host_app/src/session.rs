@@ -194,6 +194,7 @@ pub struct CanLink {
     pacing: Pacing,
     next_sync: Instant,
     last_sync: Instant,
+    syncs: u64,
 }
 
 impl CanLink {
@@ -209,6 +210,7 @@ impl CanLink {
             pacing,
             next_sync: now,
             last_sync: now,
+            syncs: 0,
         })
     }
 }
@@ -226,12 +228,18 @@ impl Link for CanLink {
     }
 
     fn time_s(&self) -> f64 {
-        self.opened.elapsed().as_secs_f64()
+        match self.pacing {
+            Pacing::Realtime => self.opened.elapsed().as_secs_f64(),
+            // The rig on the other side advances one period per SYNC: its
+            // clock, not the wall's, is the one its heartbeats follow.
+            Pacing::Lockstep { .. } => self.syncs as f64 * self.period.as_secs_f64(),
+        }
     }
 
     fn send(&mut self, frame: &CanAnyFrame) -> Result<(), TransportError> {
         if is_sync(frame) {
             self.last_sync = Instant::now();
+            self.syncs += 1;
         }
         self.transport.send(frame)
     }
@@ -557,8 +565,10 @@ impl Session {
         }
     }
 
-    /// Sends SYNCs until every node has sent its boot-up or a heartbeat, at
-    /// most `timeout_s` of link time (or of wall clock, whichever is first).
+    /// Sends SYNCs until every node has sent its boot-up or a heartbeat, for
+    /// at most `timeout_s` of link time and of wall clock both (a lockstep
+    /// rig's clock runs as fast as SYNCs are sent; a process on the other
+    /// side of an interface takes wall-clock time to answer).
     pub fn boot(&mut self, timeout_s: f64) -> Result<(), SessionError> {
         let wall = Instant::now();
         let t0 = self.link.time_s();
@@ -568,7 +578,7 @@ impl Session {
                 self.state = SessionState::Ready;
                 return Ok(());
             }
-            let waited = (self.link.time_s() - t0).max(wall.elapsed().as_secs_f64());
+            let waited = (self.link.time_s() - t0).min(wall.elapsed().as_secs_f64());
             if waited > timeout_s {
                 let missing = self.nodes.iter().find(|n| n.nmt.is_none());
                 return Err(SessionError::NoBootUp(
@@ -662,7 +672,14 @@ impl Session {
             while let Some((t, frame)) = self.link.recv(None)? {
                 self.handle(t, &frame, &mut fresh);
             }
-            let done = !expecting || fresh.iter().all(|f| *f);
+            // Booting, a cycle waits for every node's first heartbeat (a
+            // lockstep rig on an interface answers its first SYNC with the
+            // boot-ups; SYNCs sent faster than it answers would queue up).
+            let done = if self.state == SessionState::Booting {
+                self.nodes.iter().all(|n| n.nmt.is_some())
+            } else {
+                !expecting || fresh.iter().all(|f| *f)
+            };
             if done || deadline.is_none_or(|d| Instant::now() >= d) {
                 break;
             }

@@ -89,15 +89,19 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     out.flush()?;
     let end_s = cli.duration_s.unwrap_or(f64::INFINITY);
     let started = Instant::now();
+    // Receive stamps are seconds since the UNIX epoch; plant time 0 is now.
+    let epoch_s = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0.0, |d| d.as_secs_f64());
     let mut reported = [false; 3];
     let mut next_status_s = 1.0;
     while rig.plant().time_s() < end_s {
         if cli.realtime {
-            rig.service_realtime()?;
+            rig.service_realtime_stamped(epoch_s)?;
             let wall_s = started.elapsed().as_secs_f64();
             while rig.plant().time_s() + 1e-3 <= wall_s {
                 rig.advance(1e-3)?;
-                rig.service_realtime()?;
+                rig.service_realtime_stamped(epoch_s)?;
             }
             std::thread::sleep(Duration::from_micros(200));
         } else {

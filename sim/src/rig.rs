@@ -302,6 +302,35 @@ impl Rig {
         Ok(handled)
     }
 
+    /// Real time by the receive stamps: every waiting frame is handled at the
+    /// plant time of its stamp (`t_s − epoch_s`), the plant first advancing
+    /// to it, so frames that waited while this process was not scheduled
+    /// still reach the nodes at the times they came (a SYNC is not seen late
+    /// by the watchdog). A stamp more than 1 s ahead of the plant (a clock
+    /// step) is taken as now. Returns how many frames were handled.
+    pub fn service_realtime_stamped(&mut self, epoch_s: f64) -> Result<usize, TransportError> {
+        let mut waiting = Vec::new();
+        for (i, port) in self.ports.iter_mut().enumerate() {
+            while let Some(item) = port.try_recv()? {
+                waiting.push((item.t_s - epoch_s, i, item.frame));
+            }
+        }
+        // Stable: frames with the same stamp keep their port's order.
+        waiting.sort_by(|a, b| a.0.total_cmp(&b.0));
+        for (t_s, i, frame) in &waiting {
+            let ahead = t_s - self.plant.time_s();
+            if ahead > self.plant.step_s() && ahead < 1.0 {
+                self.advance(ahead)?;
+            }
+            if is_sync(frame) && *i == 0 {
+                self.syncs += 1;
+            }
+            self.deliver(*i, frame);
+            self.flush()?;
+        }
+        Ok(waiting.len())
+    }
+
     /// A one-line summary for logs: time, SYNCs, node states.
     pub fn describe(&self) -> String {
         let states: Vec<String> = self

@@ -104,9 +104,9 @@ trap 'rm -rf "$out"' EXIT
     printf '%q ' "$@"; echo
 } > "$out/cmd"
 
-qemu-system-x86_64 -machine accel=tcg -cpu max -smp 2 -m 2048 \
+qemu-system-x86_64 -machine q35 -accel tcg,thread=multi -cpu max -smp 2 -m 2048 \
     -kernel "$kroot/boot/vmlinuz-$kver" -initrd "$initrd" \
-    -append "console=ttyS0 quiet loglevel=3 panic=-1" \
+    -append "console=ttyS0 quiet loglevel=3 panic=-1 tsc=reliable clocksource=tsc" \
     -nographic -no-reboot -monitor none -serial file:"$out/console" \
     -virtfs local,path=/,mount_tag=hostroot,security_model=passthrough,readonly=on,multidevs=remap \
     -virtfs local,path="$out",mount_tag=out,security_model=passthrough </dev/null >/dev/null
