@@ -8,4 +8,5 @@ pub mod busload_report;
 pub mod candump;
 pub mod control;
 pub mod decode;
+pub mod record;
 pub mod runner;
