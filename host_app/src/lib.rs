@@ -9,4 +9,6 @@ pub mod candump;
 pub mod control;
 pub mod decode;
 pub mod record;
+pub mod replay;
+pub mod report;
 pub mod runner;

@@ -29,6 +29,12 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Recompute the Table I indexes of a recording (`run --log`) and draw
+    /// its figures (PNG and SVG).
+    Report(pamrig::report::ReportArgs),
+    /// Print a recording's CAN frames in candump log form, or re-send them
+    /// to an interface with their recorded timing.
+    Replay(pamrig::replay::ReplayArgs),
     /// Worst-case bits of every frame of a control cycle and the bus load.
     Busload {
         /// SYNC rate, Hz.
@@ -145,6 +151,20 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             )
         }
         Some(Command::Run(args)) => run_experiment(args, stdout),
+        Some(Command::Report(args)) => Ok(pamrig::report::run(&args, BufWriter::new(stdout))?),
+        Some(Command::Replay(args)) => {
+            let summary = pamrig::replay::run(&args, BufWriter::new(stdout))?;
+            if let Some(t) = summary.truncation {
+                eprintln!("pamrig replay: {t}");
+            }
+            if args.can.is_some() {
+                eprintln!(
+                    "pamrig replay: {} frames sent, {} error frames skipped",
+                    summary.frames, summary.skipped_error_frames
+                );
+            }
+            Ok(())
+        }
         Some(Command::Decode { json }) => {
             let format = if json { Format::Json } else { Format::Text };
             let summary = decode::run(io::stdin().lock(), BufWriter::new(stdout), format)

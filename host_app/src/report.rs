@@ -1,0 +1,659 @@
+//! `pamrig report`: the Table I indexes and the paper's figures of a recorded run.
+//!
+//! The indexes are recomputed from the file with the run's own
+//! [`IndexAccumulator`]: the same errors and duties, read back bit for bit, in
+//! cycle order, so they equal what the run printed. The figures (tracking,
+//! errors, disturbance and parameter estimates, pressures, duties) are drawn
+//! with plotters, as PNG and SVG, in the style of the paper's Figs. 2–5 and 10–13.
+
+use std::collections::{BTreeMap, HashMap};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use crate::control::indexes::{IndexAccumulator, Indexes};
+use crate::record::read::{Entry, ReadError, RecordingReader};
+use crate::record::{
+    Estimates, Nodes, Posture, RECORDER_METADATA, RUN_METADATA, RecorderStatus, Topic, TopicCounts,
+};
+
+/// `pamrig report` options.
+#[derive(clap::Args, Debug, Clone)]
+pub struct ReportArgs {
+    /// The recording (`pamrig run --log FILE.mcap`).
+    pub file: PathBuf,
+    /// Folder for the figures [default: FILE's name without .mcap, plus "-report", beside it].
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Print one JSON object instead of the table.
+    #[arg(long)]
+    pub json: bool,
+    /// Leave out the figures.
+    #[arg(long)]
+    pub no_figures: bool,
+    /// TrueType font for the figures' text [default: DejaVu Sans or Liberation Sans from the
+    /// system's fonts, e.g. Debian's fonts-dejavu-core].
+    #[arg(long, value_name = "FILE.ttf")]
+    pub font: Option<PathBuf>,
+}
+
+/// What can go wrong in a report.
+#[derive(Debug, thiserror::Error)]
+pub enum ReportError {
+    /// The recording could not be read.
+    #[error(transparent)]
+    Read(#[from] ReadError),
+    /// A metadata value the indexes need is missing or not a number.
+    #[error("metadata {key:?} of {file} is {value:?}: {reason}")]
+    Metadata {
+        /// The file.
+        file: String,
+        /// The key.
+        key: &'static str,
+        /// Its value, or empty if missing.
+        value: String,
+        /// What is wrong with it.
+        reason: &'static str,
+    },
+    /// No usable font for the figures.
+    #[error(
+        "no font for the figures: {0}; install one (Debian: apt-get install fonts-dejavu-core), \
+         pass --font FILE.ttf, or leave the figures out with --no-figures"
+    )]
+    Font(String),
+    /// A figure could not be drawn or written.
+    #[error("figure {path}: {reason}")]
+    Figure {
+        /// The figure file.
+        path: PathBuf,
+        /// Why.
+        reason: String,
+    },
+    /// The output folder could not be made, or stdout failed.
+    #[error("{context}: {source}")]
+    Io {
+        /// What was being done.
+        context: String,
+        /// Why it failed.
+        source: std::io::Error,
+    },
+}
+
+/// A recording, read for the report.
+#[derive(Debug, Default)]
+pub struct Recording {
+    /// The `"run"` metadata.
+    pub run: BTreeMap<String, String>,
+    /// The `"recorder"` metadata (absent in a truncated file).
+    pub recorder: Option<BTreeMap<String, String>>,
+    /// The last `/recorder` message.
+    pub last_status: Option<RecorderStatus>,
+    /// `/posture`, in cycle order.
+    pub posture: Vec<Posture>,
+    /// `/nodes` by cycle.
+    pub nodes: BTreeMap<u64, Nodes>,
+    /// `/estimates`, in cycle order.
+    pub estimates: Vec<Estimates>,
+    /// Messages read per topic.
+    pub messages: TopicCounts,
+    /// Messages on topics this pamrig does not know.
+    pub other_messages: u64,
+    /// Why the file ended early, if it did.
+    pub truncation: Option<String>,
+}
+
+impl Recording {
+    /// Reads the recording at `path`, leniently: a truncated file is read up to where it breaks.
+    pub fn read(path: &Path) -> Result<Self, ReadError> {
+        let mut reader = RecordingReader::open(path)?;
+        let mut rec = Recording::default();
+        let mut run = None;
+        for entry in reader.by_ref() {
+            match entry? {
+                Entry::Metadata { name, metadata } if name == RUN_METADATA => run = Some(metadata),
+                Entry::Metadata { name, metadata } if name == RECORDER_METADATA => {
+                    rec.recorder = Some(metadata);
+                }
+                Entry::Metadata { .. } => {}
+                Entry::Frame(_) => rec.messages.can_raw += 1,
+                Entry::Posture(_, p) => {
+                    rec.messages.posture += 1;
+                    rec.posture.push(p);
+                }
+                Entry::Nodes(_, n) => {
+                    rec.messages.nodes += 1;
+                    rec.nodes.insert(n.cycle, n);
+                }
+                Entry::Estimates(_, e) => {
+                    rec.messages.estimates += 1;
+                    rec.estimates.push(e);
+                }
+                Entry::Bus(..) => rec.messages.bus += 1,
+                Entry::Recorder(_, s) => {
+                    rec.messages.recorder += 1;
+                    rec.last_status = Some(s);
+                }
+                Entry::Other { .. } => rec.other_messages += 1,
+            }
+        }
+        rec.run = run.ok_or_else(|| ReadError::MissingMetadata {
+            path: path.display().to_string(),
+            name: RUN_METADATA,
+        })?;
+        rec.truncation = reader.truncation().map(str::to_owned);
+        // Stable: messages of one cycle keep their file order.
+        rec.posture.sort_by_key(|p| p.cycle);
+        rec.estimates.sort_by_key(|e| e.cycle);
+        Ok(rec)
+    }
+
+    /// Messages the recorder dropped per topic, from its final counts or, in a truncated
+    /// file, from its last `/recorder` message.
+    pub fn dropped(&self) -> Option<TopicCounts> {
+        if let Some(meta) = &self.recorder {
+            let mut counts = TopicCounts::default();
+            for topic in Topic::ALL {
+                let key = format!("dropped {}", topic.name());
+                *counts.get_mut(topic) = meta.get(&key).and_then(|v| v.parse().ok()).unwrap_or(0);
+            }
+            return Some(counts);
+        }
+        self.last_status.as_ref().map(|s| s.dropped)
+    }
+}
+
+/// The indexes of a recording and what may make them differ from the run's.
+#[derive(Debug, Clone, PartialEq)]
+pub struct IndexReport {
+    /// Table I indexes.
+    pub indexes: Indexes,
+    /// Counted `/posture` messages without a `/nodes` message of their cycle (left out).
+    pub counted_without_nodes: u64,
+}
+
+/// Recomputes the Table I indexes: the run's sample and final periods from the
+/// `"run"` metadata, then every counted `/posture` in cycle order with the duties of the
+/// `/nodes` of its cycle.
+pub fn indexes(rec: &Recording, file: &str) -> Result<IndexReport, ReportError> {
+    let number = |key: &'static str, required: bool| -> Result<Option<f64>, ReportError> {
+        let value = rec.run.get(key).map(|v| v.trim()).unwrap_or_default();
+        if value.is_empty() {
+            return if required {
+                Err(ReportError::Metadata {
+                    file: file.to_owned(),
+                    key,
+                    value: String::new(),
+                    reason: "missing; the indexes need it",
+                })
+            } else {
+                Ok(None)
+            };
+        }
+        value
+            .parse::<f64>()
+            .map(Some)
+            .map_err(|_| ReportError::Metadata {
+                file: file.to_owned(),
+                key,
+                value: value.to_owned(),
+                reason: "not a number",
+            })
+    };
+    let sync_period_s = number("sync_period_s", true)?.unwrap_or(f64::NAN);
+    let trajectory_period_s = number("trajectory_period_s", false)?;
+    let mut acc = IndexAccumulator::new(sync_period_s, trajectory_period_s);
+    let mut counted_without_nodes = 0;
+    for p in rec.posture.iter().filter(|p| p.counted) {
+        match rec.nodes.get(&p.cycle) {
+            Some(n) => acc.push(p.e_rad, n.nodes.each_ref().map(|s| s.duty)),
+            None => counted_without_nodes += 1,
+        }
+    }
+    Ok(IndexReport {
+        indexes: acc.finish(),
+        counted_without_nodes,
+    })
+}
+
+/// Runs `pamrig report`: reads the file, writes the figures, prints the indexes to `out`.
+pub fn run(args: &ReportArgs, mut out: impl Write) -> Result<(), ReportError> {
+    let file = args.file.display().to_string();
+    let rec = Recording::read(&args.file)?;
+    let ix = indexes(&rec, &file)?;
+    let figures = if args.no_figures {
+        Vec::new()
+    } else {
+        let dir = args
+            .out
+            .clone()
+            .unwrap_or_else(|| default_out_dir(&args.file));
+        std::fs::create_dir_all(&dir).map_err(|source| ReportError::Io {
+            context: format!("creating {}", dir.display()),
+            source,
+        })?;
+        figures::write_all(&rec, &dir, args.font.as_deref())?
+    };
+    let dropped = rec.dropped();
+    let io = |source| ReportError::Io {
+        context: "writing the report".to_owned(),
+        source,
+    };
+    let i = &ix.indexes;
+    if args.json {
+        let v = serde_json::json!({
+            "file": file,
+            "controller": rec.run.get("controller"),
+            "l2_e_deg": i.l2_e_deg, "e_m_deg": i.e_m_deg, "e_f_deg": i.e_f_deg,
+            "l2_u": i.l2_u, "c_u": i.c_u,
+            "samples": i.samples, "rejected": i.rejected,
+            "counted_without_nodes": ix.counted_without_nodes,
+            "messages": rec.messages,
+            "dropped": dropped,
+            "truncated": rec.truncation,
+            "figures": figures,
+        });
+        writeln!(out, "{v}").map_err(io)?;
+    } else {
+        let get = |k: &str| rec.run.get(k).map_or("?", String::as_str);
+        writeln!(
+            out,
+            "{file}: {} on {}, {} s of {} (pamrig {})",
+            get("controller"),
+            get("plant_name"),
+            get("duration_s"),
+            get("trajectory"),
+            get("pamrig_version"),
+        )
+        .map_err(io)?;
+        if let Some(t) = &rec.truncation {
+            writeln!(out, "truncated: {t}").map_err(io)?;
+        }
+        let m = &rec.messages;
+        writeln!(
+            out,
+            "messages: /can/raw {}, /posture {}, /nodes {}, /estimates {}, /bus {}, /recorder {}",
+            m.can_raw, m.posture, m.nodes, m.estimates, m.bus, m.recorder
+        )
+        .map_err(io)?;
+        match dropped {
+            Some(d) if d.total() > 0 => writeln!(
+                out,
+                "the recorder dropped: /can/raw {}, /posture {}, /nodes {}, /estimates {}, /bus {}; \
+                 the indexes may differ from the run's",
+                d.can_raw, d.posture, d.nodes, d.estimates, d.bus
+            )
+            .map_err(io)?,
+            Some(_) => writeln!(out, "the recorder dropped nothing").map_err(io)?,
+            None => writeln!(out, "the recorder's counts are not in the file").map_err(io)?,
+        }
+        if ix.counted_without_nodes > 0 {
+            writeln!(
+                out,
+                "{} counted cycles have no /nodes message and are left out of the indexes",
+                ix.counted_without_nodes
+            )
+            .map_err(io)?;
+        }
+        write!(out, "{}", i.table()).map_err(io)?;
+        for f in &figures {
+            writeln!(out, "figure: {}", f.display()).map_err(io)?;
+        }
+    }
+    out.flush().map_err(io)
+}
+
+/// `runs/a.mcap` → `runs/a-report`.
+fn default_out_dir(file: &Path) -> PathBuf {
+    let stem = file
+        .file_stem()
+        .map_or_else(|| "recording".into(), |s| s.to_string_lossy().into_owned());
+    file.with_file_name(format!("{stem}-report"))
+}
+
+mod figures {
+    //! The figures, drawn with plotters.
+
+    use std::path::{Path, PathBuf};
+    use std::sync::OnceLock;
+
+    use plotters::coord::Shift;
+    use plotters::prelude::*;
+
+    use super::{HashMap, Recording, ReportError};
+
+    /// Longest series drawn; longer ones are thinned by a stride.
+    const MAX_POINTS: usize = 6000;
+    const SIZE_PX: (u32, u32) = (1200, 800);
+    const COLORS: [RGBColor; 8] = [
+        RGBColor(31, 119, 180),
+        RGBColor(214, 39, 40),
+        RGBColor(44, 160, 44),
+        RGBColor(255, 127, 14),
+        RGBColor(148, 103, 189),
+        RGBColor(140, 86, 75),
+        RGBColor(227, 119, 194),
+        RGBColor(23, 190, 207),
+    ];
+
+    /// Fonts tried when none is given, in order (Debian, Fedora, Arch).
+    const SYSTEM_FONTS: [&str; 5] = [
+        "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
+        "/usr/share/fonts/dejavu-sans-fonts/DejaVuSans.ttf",
+        "/usr/share/fonts/TTF/DejaVuSans.ttf",
+        "/usr/share/fonts/truetype/liberation/LiberationSans-Regular.ttf",
+        "/usr/share/fonts/liberation-sans/LiberationSans-Regular.ttf",
+    ];
+
+    struct Series {
+        name: String,
+        points: Vec<(f64, f64)>,
+        dashed: bool,
+    }
+
+    struct Panel {
+        y_label: String,
+        series: Vec<Series>,
+    }
+
+    struct Figure {
+        stem: &'static str,
+        title: &'static str,
+        grid: (usize, usize),
+        panels: Vec<Panel>,
+    }
+
+    /// Registers the font once per process; plotters keeps it for the process's life.
+    fn ensure_font(font: Option<&Path>) -> Result<(), ReportError> {
+        static REGISTERED: OnceLock<Result<(), String>> = OnceLock::new();
+        REGISTERED
+            .get_or_init(|| {
+                let candidates: Vec<PathBuf> = match font {
+                    Some(f) => vec![f.to_owned()],
+                    None => SYSTEM_FONTS.iter().map(PathBuf::from).collect(),
+                };
+                let path = candidates
+                    .iter()
+                    .find(|p| p.is_file())
+                    .ok_or_else(|| match font {
+                        Some(f) => format!("{} is not a file", f.display()),
+                        None => format!("none of {} found", SYSTEM_FONTS.join(", ")),
+                    })?;
+                let bytes = std::fs::read(path)
+                    .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+                // plotters wants the font for the rest of the process: leak it, once.
+                let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+                plotters::style::register_font("sans-serif", FontStyle::Normal, bytes)
+                    .map_err(|_| format!("{} is not a TrueType/OpenType font", path.display()))
+            })
+            .clone()
+            .map_err(ReportError::Font)
+    }
+
+    fn series(name: &str, points: impl Iterator<Item = (f64, f64)>, dashed: bool) -> Series {
+        let points: Vec<_> = points
+            .filter(|(x, y)| x.is_finite() && y.is_finite())
+            .collect();
+        let stride = points.len().div_ceil(MAX_POINTS).max(1);
+        Series {
+            name: name.to_owned(),
+            points: points.into_iter().step_by(stride).collect(),
+            dashed,
+        }
+    }
+
+    fn panel(y_label: &str, series: Vec<Series>) -> Panel {
+        Panel {
+            y_label: y_label.to_owned(),
+            series,
+        }
+    }
+
+    fn build(rec: &Recording) -> Vec<Figure> {
+        let deg = f64::to_degrees;
+        let post = &rec.posture;
+        let axis = ["θx", "θy"];
+        let tracking = (0..2)
+            .map(|k| {
+                panel(
+                    &format!("{} (°)", axis[k]),
+                    vec![
+                        series(
+                            "desired",
+                            post.iter().map(|p| (p.t_s, deg(p.theta_d_rad[k]))),
+                            true,
+                        ),
+                        series(
+                            "actual",
+                            post.iter().map(|p| (p.t_s, deg(p.theta_rad[k]))),
+                            false,
+                        ),
+                    ],
+                )
+            })
+            .collect();
+        let errors = (0..2)
+            .map(|k| {
+                panel(
+                    &format!("e {} (°)", axis[k]),
+                    vec![series(
+                        "tracking error",
+                        post.iter().map(|p| (p.t_s, deg(p.e_rad[k]))),
+                        false,
+                    )],
+                )
+            })
+            .collect();
+        let est = &rec.estimates;
+        let disturbance = vec![
+            panel(
+                "dc1 estimate (N·m)",
+                (0..2)
+                    .map(|k| {
+                        series(
+                            &format!("dc1 {}", ["x", "y"][k]),
+                            est.iter().map(|e| (e.t_s, e.dc1[k])),
+                            false,
+                        )
+                    })
+                    .collect(),
+            ),
+            panel(
+                "dc2 estimate (kPa/s)",
+                (0..3)
+                    .map(|k| {
+                        series(
+                            &format!("dc2 muscle {}", k + 1),
+                            est.iter()
+                                .filter_map(|e| e.dc2[k].map(|v| (e.t_s, v * 1e-3))),
+                            false,
+                        )
+                    })
+                    .collect(),
+            ),
+        ];
+        let parameters = (0..8)
+            .map(|k| {
+                panel(
+                    &format!("β{} estimate", k + 1),
+                    vec![series(
+                        &format!("β{}", k + 1),
+                        est.iter().map(|e| (e.t_s, e.beta_t[k])),
+                        false,
+                    )],
+                )
+            })
+            .collect();
+        let t_of: HashMap<u64, f64> = post.iter().map(|p| (p.cycle, p.t_s)).collect();
+        let node_t = |n: &super::Nodes| t_of.get(&n.cycle).copied().unwrap_or(n.t_s);
+        let nodes: Vec<&super::Nodes> = rec.nodes.values().collect();
+        let pressures = (0..3)
+            .map(|k| {
+                panel(
+                    &format!("p{} (kPa)", k + 1),
+                    vec![
+                        series(
+                            "desired",
+                            nodes.iter().map(|n| (node_t(n), n.nodes[k].p_d_pa * 1e-3)),
+                            true,
+                        ),
+                        series(
+                            "measured",
+                            nodes.iter().map(|n| (node_t(n), n.nodes[k].p_pa * 1e-3)),
+                            false,
+                        ),
+                    ],
+                )
+            })
+            .collect();
+        let duties = (0..3)
+            .map(|k| {
+                panel(
+                    &format!("u{}", k + 1),
+                    vec![series(
+                        "duty",
+                        nodes.iter().map(|n| (node_t(n), n.nodes[k].duty)),
+                        false,
+                    )],
+                )
+            })
+            .collect();
+        vec![
+            Figure {
+                stem: "tracking",
+                title: "Tracking response",
+                grid: (2, 1),
+                panels: tracking,
+            },
+            Figure {
+                stem: "errors",
+                title: "Tracking errors",
+                grid: (2, 1),
+                panels: errors,
+            },
+            Figure {
+                stem: "disturbance",
+                title: "Disturbance estimates",
+                grid: (2, 1),
+                panels: disturbance,
+            },
+            Figure {
+                stem: "parameters",
+                title: "Parameter estimates",
+                grid: (4, 2),
+                panels: parameters,
+            },
+            Figure {
+                stem: "pressures",
+                title: "Pressures",
+                grid: (3, 1),
+                panels: pressures,
+            },
+            Figure {
+                stem: "duties",
+                title: "Valve duties",
+                grid: (3, 1),
+                panels: duties,
+            },
+        ]
+    }
+
+    fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
+        let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+            (lo.min(v), hi.max(v))
+        });
+        if !(lo.is_finite() && hi.is_finite()) {
+            return (0.0, 1.0);
+        }
+        let pad = if hi > lo {
+            0.05 * (hi - lo)
+        } else {
+            0.5 * lo.abs().max(1e-9)
+        };
+        (lo - pad, hi + pad)
+    }
+
+    fn draw<DB: DrawingBackend>(
+        root: &DrawingArea<DB, Shift>,
+        fig: &Figure,
+    ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+        root.fill(&WHITE)?;
+        let root = root.titled(fig.title, ("sans-serif", 24))?;
+        let areas = root.split_evenly(fig.grid);
+        let all_x = || {
+            fig.panels
+                .iter()
+                .flat_map(|p| &p.series)
+                .flat_map(|s| s.points.iter().map(|p| p.0))
+        };
+        let (x0, x1) = range(all_x());
+        for (area, panel) in areas.iter().zip(&fig.panels) {
+            let (y0, y1) = range(
+                panel
+                    .series
+                    .iter()
+                    .flat_map(|s| s.points.iter().map(|p| p.1)),
+            );
+            let mut chart = ChartBuilder::on(area)
+                .margin(8)
+                .x_label_area_size(30)
+                .y_label_area_size(70)
+                .build_cartesian_2d(x0..x1, y0..y1)?;
+            chart
+                .configure_mesh()
+                .x_desc("t (s)")
+                .y_desc(panel.y_label.as_str())
+                .label_style(("sans-serif", 13))
+                .light_line_style(WHITE.mix(0.0))
+                .draw()?;
+            for (i, s) in panel.series.iter().enumerate() {
+                let color = COLORS[i % COLORS.len()];
+                let style = color.stroke_width(if s.dashed { 2 } else { 1 });
+                if s.dashed {
+                    chart
+                        .draw_series(DashedLineSeries::new(s.points.iter().copied(), 6, 4, style))?
+                        .label(s.name.as_str())
+                        .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], color));
+                } else {
+                    chart
+                        .draw_series(LineSeries::new(s.points.iter().copied(), style))?
+                        .label(s.name.as_str())
+                        .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], color));
+                }
+            }
+            if panel.series.len() > 1 {
+                chart
+                    .configure_series_labels()
+                    .background_style(WHITE.mix(0.8))
+                    .border_style(BLACK)
+                    .label_font(("sans-serif", 13))
+                    .position(SeriesLabelPosition::UpperRight)
+                    .draw()?;
+            }
+        }
+        root.present()
+    }
+
+    /// Draws every figure into `dir` as `NAME.png` and `NAME.svg`; returns the files.
+    pub(super) fn write_all(
+        rec: &Recording,
+        dir: &Path,
+        font: Option<&Path>,
+    ) -> Result<Vec<PathBuf>, ReportError> {
+        ensure_font(font)?;
+        let mut written = Vec::new();
+        for fig in build(rec) {
+            let png = dir.join(format!("{}.png", fig.stem));
+            let svg = dir.join(format!("{}.svg", fig.stem));
+            let fail = |path: &Path, e: &dyn std::fmt::Display| ReportError::Figure {
+                path: path.to_owned(),
+                reason: e.to_string(),
+            };
+            draw(&BitMapBackend::new(&png, SIZE_PX).into_drawing_area(), &fig)
+                .map_err(|e| fail(&png, &e))?;
+            draw(&SVGBackend::new(&svg, SIZE_PX).into_drawing_area(), &fig)
+                .map_err(|e| fail(&svg, &e))?;
+            written.push(png);
+            written.push(svg);
+        }
+        Ok(written)
+    }
+}
