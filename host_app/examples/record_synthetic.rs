@@ -17,8 +17,9 @@ use anyhow::{Context as _, bail};
 use pamrig::record::synthetic::{SYNC_PERIOD_NS, SyntheticRig};
 use pamrig::record::{RecordOptions, Recorder};
 
-fn metadata() -> BTreeMap<String, String> {
+fn metadata(duration_s: &str) -> BTreeMap<String, String> {
     [
+        ("duration_s", duration_s),
         ("controller", "synthetic"),
         ("trajectory", "sine"),
         ("trajectory_period_s", "15"),
@@ -51,7 +52,8 @@ fn main() -> anyhow::Result<()> {
                     .max(RecordOptions::default().queue_capacity),
                 ..RecordOptions::default()
             };
-            let recorder = Recorder::create_with(&path, &metadata(), &options)?;
+            let duration_s = (cycles as f64 * SYNC_PERIOD_NS as f64 * 1e-9).to_string();
+            let recorder = Recorder::create_with(&path, &metadata(&duration_s), &options)?;
             let h = recorder.handle();
             let mut rig = SyntheticRig::new(1_700_000_000_000_000_000);
             for _ in 0..cycles {
@@ -66,7 +68,7 @@ fn main() -> anyhow::Result<()> {
             println!("{json}");
         }
         None => {
-            let recorder = Recorder::create(&path, &metadata())?;
+            let recorder = Recorder::create(&path, &metadata(""))?;
             let h = recorder.handle();
             let start = Instant::now();
             let epoch_ns = SystemTime::now()
