@@ -8,5 +8,8 @@ pub mod busload_report;
 pub mod candump;
 pub mod control;
 pub mod decode;
+pub mod record;
+pub mod replay;
+pub mod report;
 pub mod runner;
 pub mod session;
