@@ -214,14 +214,13 @@ fn run(cli: Cli) -> anyhow::Result<()> {
 fn run_experiment(args: RunArgs, mut out: impl Write) -> anyhow::Result<()> {
     use pamrig::control::config::{ControllerConfig, ControllerKind};
     use pamrig::control::trajectory::Trajectory;
-    use pamrig::runner::{RunSpec, run_builtin, run_on};
+    use pamrig::record::Recorder;
+    use pamrig::runner::{RunSpec, metadata, run_on};
+    use pamrig::session::BuiltinRig;
     use pamrig::session::{CanLink, Pacing};
     use pamrig_sim::PlantFile;
     use pamrig_sim::faults::FaultSpec;
 
-    if args.log.is_some() {
-        anyhow::bail!("--log (MCAP recording) is not built yet");
-    }
     let mut plant = match &args.plant {
         Some(path) => PlantFile::load(path)?,
         None => PlantFile::default_plant()?,
@@ -309,8 +308,19 @@ fn run_experiment(args: RunArgs, mut out: impl Write) -> anyhow::Result<()> {
             b.set_position((f * 1000.0) as u64);
         }
     };
-    let result = match &args.can {
-        None => run_builtin(&spec, progress)?,
+    let plant_name = args
+        .plant
+        .as_ref()
+        .map_or_else(|| "default".to_owned(), |p| p.display().to_string());
+    let recorder = match &args.log {
+        Some(path) => Some(
+            Recorder::create(path, &metadata(&spec, &plant_name))
+                .with_context(|| format!("--log {}", path.display()))?,
+        ),
+        None => None,
+    };
+    let link: Box<dyn pamrig::session::Link> = match &args.can {
+        None => Box::new(BuiltinRig::new(&spec.plant, spec.sync_period_s)),
         Some(iface) => {
             let pacing = if args.realtime {
                 Pacing::Realtime
@@ -319,10 +329,29 @@ fn run_experiment(args: RunArgs, mut out: impl Write) -> anyhow::Result<()> {
                     timeout: std::time::Duration::from_secs(1),
                 }
             };
-            let link = CanLink::open(iface, spec.sync_period_s, pacing)?;
-            run_on(&spec, Box::new(link), None, progress)?
+            Box::new(CanLink::open(iface, spec.sync_period_s, pacing)?)
         }
     };
+    let result = run_on(
+        &spec,
+        link,
+        recorder.as_ref().map(Recorder::handle),
+        progress,
+    );
+    // The recording is closed whatever the run did, so what it holds is readable.
+    let recorded = recorder.map(Recorder::finish).transpose();
+    let result = result?;
+    if let Some(stats) = recorded.context("closing the recording")? {
+        let dropped = stats.dropped.can_raw
+            + stats.dropped.posture
+            + stats.dropped.nodes
+            + stats.dropped.estimates
+            + stats.dropped.bus;
+        eprintln!(
+            "{} frames sent and received, {} recorded ({} messages dropped)",
+            result.frames, stats.frames_written, dropped
+        );
+    }
     if let Some(b) = bar {
         b.finish_and_clear();
     }

@@ -7,13 +7,16 @@
 use pamrig_sim::PlantFile;
 
 use crate::control::config::{ControllerConfig, ControllerKind};
+use crate::control::controller::ControlOutput;
 use crate::control::controller::Controller;
 use crate::control::indexes::{IndexAccumulator, Indexes};
 use crate::control::model::NominalModel;
 use crate::control::trajectory::{Reference, Trajectory};
+use crate::record::{BusStatus, Estimates, NodeStatus, Nodes, Posture, RecordHandle};
 use crate::session::{
     BuiltinRig, FrameTap, Link, Session, SessionError, SessionState, Supervision,
 };
+use std::collections::BTreeMap;
 
 /// What to run.
 #[derive(Clone, Debug)]
@@ -102,14 +105,49 @@ pub fn run_builtin(spec: &RunSpec, progress: impl FnMut(f64)) -> Result<RunResul
     run_on(spec, Box::new(link), None, progress)
 }
 
-/// Runs `spec` on `link`, every frame passing `tap`; `progress` gets the fraction done.
+/// The `"run"` metadata of a recording of `spec` (the keys `pamrig report` reads).
+pub fn metadata(spec: &RunSpec, plant_name: &str) -> BTreeMap<String, String> {
+    let mut m = BTreeMap::new();
+    let mut put = |k: &str, v: String| {
+        m.insert(k.to_owned(), v);
+    };
+    put("controller", spec.controller.name().to_owned());
+    put(
+        "config_toml",
+        toml::to_string(&spec.config).unwrap_or_default(),
+    );
+    put("trajectory", format!("{:?}", spec.trajectory));
+    put(
+        "trajectory_period_s",
+        spec.trajectory
+            .period_s()
+            .map_or(String::new(), |p| p.to_string()),
+    );
+    put("sync_period_s", spec.sync_period_s.to_string());
+    put("settle_s", spec.settle_s.to_string());
+    put("duration_s", spec.duration_s.to_string());
+    put("plant_name", plant_name.to_owned());
+    put(
+        "plant_toml",
+        toml::to_string(&spec.plant).unwrap_or_default(),
+    );
+    put("seed", spec.plant.seed.to_string());
+    put("pamrig_version", env!("CARGO_PKG_VERSION").to_owned());
+    put(
+        "protocol_version",
+        pamrig_protocol::PROTOCOL_VERSION.to_string(),
+    );
+    m
+}
+
+/// Runs `spec` on `link`, recording to `record` if given; `progress` gets the fraction done.
 ///
 /// The run stops early on a supervision fault (a lost node); the result
-/// then says so in `faults`.
+/// then says so in `faults` and `aborted`.
 pub fn run_on(
     spec: &RunSpec,
     link: Box<dyn Link>,
-    tap: Option<FrameTap>,
+    record: Option<RecordHandle>,
     mut progress: impl FnMut(f64),
 ) -> Result<RunResult, RunError> {
     spec.trajectory.validate().map_err(RunError::Trajectory)?;
@@ -122,7 +160,18 @@ pub fn run_on(
             ..Supervision::default()
         },
     );
-    session.set_tap(tap);
+    // Recorded times: the wall clock at the start plus the link's clock.
+    let base_ns = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX));
+    let stamp = move |t_s: f64| base_ns.saturating_add((t_s.max(0.0) * 1e9) as u64);
+    if let Some(rec) = &record {
+        let rec = rec.clone();
+        let iface = session.link().iface().to_owned();
+        let tap: FrameTap =
+            Box::new(move |dir, t_s, frame| rec.frame(stamp(t_s), dir, &iface, frame));
+        session.set_tap(Some(tap));
+    }
     session.boot(1.0)?;
     session.start()?;
     // The first cycle after Start brings the first samples.
@@ -187,6 +236,19 @@ pub fn run_on(
             indexes.push([out.z1.x, out.z1.y], duty);
             cycles_run += 1;
         }
+        if let Some(rec) = &record {
+            record_cycle(
+                rec,
+                stamp(cycle.t_s),
+                &session,
+                k,
+                t,
+                !settling,
+                &out,
+                &reference,
+                duty,
+            );
+        }
         // The truth plant's pressure where there is one, else the measured.
         max_pressure_pa = match session.link().rig() {
             Some(rig) => {
@@ -228,4 +290,82 @@ pub fn run_on(
         aborted,
         trace,
     })
+}
+
+/// Writes one cycle's decoded topics; `/bus` every 50 cycles.
+#[allow(clippy::too_many_arguments)]
+fn record_cycle(
+    rec: &RecordHandle,
+    log_time_ns: u64,
+    session: &Session,
+    cycle: u64,
+    t_s: f64,
+    counted: bool,
+    out: &ControlOutput,
+    reference: &Reference,
+    duty: [f64; 3],
+) {
+    let theta = [out.posture.theta.x, out.posture.theta.y];
+    rec.posture(
+        log_time_ns,
+        Posture {
+            cycle,
+            t_s,
+            counted,
+            theta_rad: theta,
+            theta_d_rad: [reference.theta.x, reference.theta.y],
+            e_rad: [out.z1.x, out.z1.y],
+            z2: [out.z2.x, out.z2.y],
+        },
+    );
+    let now_s = session.time_s();
+    let views = session.nodes();
+    let nodes = std::array::from_fn(|i| {
+        let v = &views[i];
+        let sample = v.sample;
+        NodeStatus {
+            node: v.id,
+            nmt: v.nmt.map_or("unknown", |s| s.name()).to_owned(),
+            p_pa: sample.map_or(f64::NAN, |s| f64::from(s.pressure_pa)),
+            p_d_pa: out.setpoints[i].p_d_pa,
+            duty: duty[i],
+            contraction_m: sample.map_or(f64::NAN, |s| f64::from(s.contraction_m)),
+            heartbeat_age_s: v.heartbeat_age_s(now_s).unwrap_or(f64::NAN),
+            faults: v.faults_in_words(),
+        }
+    });
+    rec.nodes(log_time_ns, Nodes { cycle, t_s, nodes });
+    // The built-in rig's nodes can be asked directly; nodes on a bus do not
+    // report their estimates.
+    let rig_nodes = session.link().rig().map(|r| r.rig().nodes());
+    rec.estimates(
+        log_time_ns,
+        Estimates {
+            cycle,
+            t_s,
+            dc1: [out.dc1.x, out.dc1.y],
+            dc2: std::array::from_fn(|i| {
+                rig_nodes.map(|n| f64::from(n[i].pressure_loop().dc2_pa_s()))
+            }),
+            beta_t: std::array::from_fn(|i| out.beta[i]),
+            beta_p: rig_nodes.map(|n| {
+                std::array::from_fn(|i| n[i].pressure_loop().estimator().beta().map(f64::from))
+            }),
+        },
+    );
+    if cycle.is_multiple_of(50) {
+        let stats = session.stats();
+        rec.bus(
+            log_time_ns,
+            BusStatus {
+                t_s,
+                load_pct: session.link().rig().map_or(f64::NAN, |r| r.load_percent()),
+                frames_rx: stats.frames_rx,
+                frames_tx: stats.frames_tx,
+                rejected_frames: stats.rejected_frames,
+                missed_samples: stats.missed_samples,
+                error_frames: stats.error_frames,
+            },
+        );
+    }
 }

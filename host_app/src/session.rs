@@ -21,10 +21,10 @@ use std::time::{Duration, Instant};
 use nalgebra::Vector3;
 use pamrig_protocol::{
     Message, NmtCommand, NmtCommandSpecifier, NmtState, NmtTarget, NodeId, NodeSample,
-    NodeSetpoint, SetpointMode, SyncCounter,
+    NodeSetpoint, SetpointMode, StatusFlags, SyncCounter,
 };
 use pamrig_sim::PlantFile;
-use pamrig_sim::bus::{BusConfig, VirtualBus, VirtualEndpoint};
+use pamrig_sim::bus::{BusConfig, BusLoadMeter, VirtualBus, VirtualEndpoint};
 use pamrig_sim::rig::Rig;
 use pamrig_sim::transport::{SocketCanTransport, Transport, TransportError};
 use socketcan::{CanAnyFrame, CanFrame};
@@ -38,14 +38,7 @@ pub const NODES: [u8; 3] = [1, 2, 3];
 /// Heartbeat period the nodes use, s.
 pub const HEARTBEAT_PERIOD_S: f64 = 0.1;
 
-/// Which way a frame went, seen from the host.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Direction {
-    /// Received by the host.
-    Rx,
-    /// Sent by the host.
-    Tx,
-}
+pub use crate::record::Direction;
 
 /// Sees every frame the session sends and receives: direction, time (s, the
 /// link's clock) and the frame.
@@ -91,6 +84,9 @@ pub struct BuiltinRig {
     bus: VirtualBus,
     port: VirtualEndpoint,
     rig: Rig,
+    meter: BusLoadMeter,
+    load_pct: f64,
+    load_sampled_s: f64,
 }
 
 impl BuiltinRig {
@@ -106,7 +102,20 @@ impl BuiltinRig {
             .map(|n| Box::new(bus.endpoint(&format!("node{n}"))) as Box<dyn Transport>)
             .collect();
         let rig = Rig::new(plant, ports, sync_period_s);
-        Self { bus, port, rig }
+        let meter = BusLoadMeter::new(&bus);
+        Self {
+            bus,
+            port,
+            rig,
+            meter,
+            load_pct: 0.0,
+            load_sampled_s: 0.0,
+        }
+    }
+
+    /// Bus load over the last 100 ms of simulated time, percent of 1 Mbit/s.
+    pub fn load_percent(&self) -> f64 {
+        self.load_pct
     }
 
     /// The plant and its nodes.
@@ -143,8 +152,13 @@ impl Link for BuiltinRig {
     }
 
     fn settle(&mut self) -> Result<(), TransportError> {
-        self.bus.set_time_s(self.rig.plant().time_s());
+        let t_s = self.rig.plant().time_s();
+        self.bus.set_time_s(t_s);
         self.rig.service_lockstep()?;
+        if t_s - self.load_sampled_s >= 0.1 {
+            self.load_pct = self.meter.sample(&self.bus);
+            self.load_sampled_s = t_s;
+        }
         Ok(())
     }
 
@@ -370,6 +384,32 @@ pub struct NodeView {
 }
 
 impl NodeView {
+    /// What is wrong with the node, in words: its last sample's status
+    /// flags and whether its last EMCY reported an error.
+    pub fn faults_in_words(&self) -> Vec<String> {
+        let mut words = Vec::new();
+        if let Some(s) = self.sample {
+            for (flag, text) in [
+                (StatusFlags::WATCHDOG, "watchdog tripped"),
+                (StatusFlags::OVERPRESSURE, "overpressure"),
+                (StatusFlags::SENSOR_FAULT, "sensor fault"),
+                (StatusFlags::SETPOINT_STALE, "stale setpoint"),
+                (StatusFlags::SETPOINT_INVALID, "invalid setpoint"),
+                (StatusFlags::DUTY_SATURATED, "duty saturated"),
+            ] {
+                if s.status.contains(flag) {
+                    words.push(text.to_owned());
+                }
+            }
+        }
+        if self.in_error
+            && let Some(last) = self.emergencies.last()
+        {
+            words.push(last.clone());
+        }
+        words
+    }
+
     /// Heartbeat age at `now_s`, s.
     pub fn heartbeat_age_s(&self, now_s: f64) -> Option<f64> {
         self.heartbeat_at_s.map(|t| (now_s - t).max(0.0))

@@ -18,6 +18,16 @@ pub enum ControllerKind {
     Darc,
 }
 
+impl ControllerKind {
+    /// Lower-case name, as on the command line: `diarc`, `darc`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Diarc => "diarc",
+            Self::Darc => "darc",
+        }
+    }
+}
+
 /// The whole controller configuration (`pamrig run --config FILE`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
