@@ -95,6 +95,19 @@ impl Controller {
         self.kind
     }
 
+    /// The settings it runs with.
+    pub fn config(&self) -> &ControllerConfig {
+        &self.config
+    }
+
+    /// Takes new settings between cycles: the gains, the DARC rates, the
+    /// allocation and the β bounds apply from the next step; the DIARC
+    /// estimator and the posture filter keep the settings they were made
+    /// with until the next run.
+    pub fn set_config(&mut self, config: &ControllerConfig) {
+        self.config = config.clone();
+    }
+
     /// Forward-kinematics failures so far.
     pub fn fk_failures(&self) -> u64 {
         self.posture.fk_failures()

@@ -1,0 +1,930 @@
+//! The control loop behind the GUI: owns the [`Session`], takes commands between cycles, publishes rows and a snapshot.
+//!
+//! [`LiveLoop`] is the control side. Each [`LiveLoop::step`] applies the
+//! commands that arrived, runs one SYNC cycle (booting, holding or running
+//! the controller), sends one [`Row`] down a bounded channel (dropped and
+//! counted when the GUI does not keep up) and now and then refreshes the
+//! shared [`Snapshot`], whose lock is held only to swap it. Nothing in a
+//! step waits for the GUI.
+//!
+//! [`spawn`] runs a loop on its own thread and paces the built-in rig to the
+//! wall clock (the simulated rig runs much faster than real time; a
+//! `CanLink` in real time paces itself). A test drives the same loop in
+//! lockstep instead, with [`LiveLoop::run_cycles`]: no wall clock at all.
+
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::mpsc::{self, Receiver, Sender, SyncSender, TryRecvError, TrySendError};
+use std::sync::{Arc, Mutex, PoisonError};
+use std::time::{Duration, Instant};
+
+use nalgebra::{Vector2, Vector3};
+use pamrig_protocol::{NmtState, NodeSample, StatusFlags};
+use pamrig_sim::PlantFile;
+use pamrig_sim::bus::{BusLoadMeter, frame_bits};
+use pamrig_sim::faults::FaultOverrides;
+use pamrig_sim::kinematics::Kinematics;
+
+use crate::control::config::{ControllerConfig, ControllerKind};
+use crate::control::controller::Controller;
+use crate::control::indexes::{IndexAccumulator, Indexes};
+use crate::control::model::NominalModel;
+use crate::control::trajectory::{Reference, Trajectory};
+use crate::session::{
+    BuiltinRig, CanLink, Direction, FrameTap, Link, NODES, NodeView, Pacing, Session, SessionError,
+    SessionState, SessionStats, Supervision,
+};
+
+/// SYNC period of the GUI's sessions, s (500 Hz).
+pub const SYNC_PERIOD_S: f64 = 0.002;
+
+/// Rows the channel holds before new ones are dropped (8 s at 500 Hz).
+pub const ROW_CHANNEL_CAPACITY: usize = 4096;
+
+/// The snapshot is refreshed every this many cycles (50 Hz at 500 Hz).
+const SNAPSHOT_EVERY: u64 = 10;
+
+/// The bus load is measured over this much link time, s.
+const LOAD_WINDOW_S: f64 = 0.5;
+
+/// The trajectory's first posture is held this long after Start, s.
+pub const SETTLE_S: f64 = 1.0;
+
+/// Faults kept in the snapshot, newest last.
+const FAULTS_SHOWN: usize = 50;
+
+/// Where the nodes are.
+#[derive(Clone, Debug)]
+pub enum Source {
+    /// The built-in simulated rig of this plant.
+    Builtin,
+    /// Nodes on a SocketCAN interface, SYNC on the wall clock.
+    Can(String),
+}
+
+/// What a live loop needs to open.
+#[derive(Clone, Debug)]
+pub struct LiveOptions {
+    /// Where the nodes are.
+    pub source: Source,
+    /// The plant: the built-in rig's truth, and the nominal model the
+    /// controller uses on either source.
+    pub plant: PlantFile,
+    /// Controller settings at start.
+    pub config: ControllerConfig,
+}
+
+/// What the GUI asks of the loop.
+#[derive(Clone, Debug)]
+pub enum Command {
+    /// Start the nodes and run `kind` along `trajectory`.
+    Start {
+        /// DIARC or DARC.
+        kind: ControllerKind,
+        /// The desired posture.
+        trajectory: Trajectory,
+    },
+    /// End the run: the valves are held closed.
+    Stop,
+    /// Every node to its safe state.
+    EStop,
+    /// NMT Reset Node to one node (id 1..=3).
+    ResetNode(u8),
+    /// New controller settings (already checked), applied between cycles.
+    SetConfig(Box<ControllerConfig>),
+    /// The built-in rig's run-time faults.
+    SimFaults(FaultOverrides),
+    /// Start recording the bus to this MCAP file, or stop (`None`).
+    Record(Option<PathBuf>),
+    /// End the loop: the nodes are stopped.
+    Shutdown,
+}
+
+/// One cycle, as the plots draw it. Values not known are NaN.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Row {
+    /// Link time at the SYNC, s.
+    pub t_s: f64,
+    /// Measured posture (θx, θy), rad.
+    pub theta_rad: [f64; 2],
+    /// Desired posture, rad.
+    pub theta_d_rad: [f64; 2],
+    /// z1 = θ − θ_d, rad.
+    pub error_rad: [f64; 2],
+    /// d̂c1 (host), N·m.
+    pub dc1_n_m: [f64; 2],
+    /// d̂c2 of each node's pressure loop, Pa/s (NaN when not reported).
+    pub dc2_pa_s: [f64; 3],
+    /// β̂_t.
+    pub beta: [f64; 8],
+    /// Measured pressures, Pa gauge.
+    pub p_pa: [f64; 3],
+    /// Desired pressures, Pa gauge.
+    pub p_d_pa: [f64; 3],
+    /// Applied duties, −1..1.
+    pub duty: [f64; 3],
+    /// Contractions, m.
+    pub contraction_m: [f64; 3],
+}
+
+/// How one node looks, in one word.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Health {
+    /// Heard from, nothing wrong.
+    Ok,
+    /// Something to look at: not operational during a run, a sample
+    /// missed, a stale setpoint, a saturated valve.
+    Warning,
+    /// Lost, tripped or in error.
+    Fault,
+    /// Not heard from yet.
+    Unknown,
+}
+
+/// What the GUI shows of one node.
+#[derive(Clone, Debug, PartialEq)]
+pub struct NodeSnapshot {
+    /// Node id.
+    pub id: u8,
+    /// NMT state of its last heartbeat.
+    pub nmt: Option<NmtState>,
+    /// Age of its last heartbeat, s.
+    pub heartbeat_age_s: Option<f64>,
+    /// Its last sample.
+    pub sample: Option<NodeSample>,
+    /// p_d of the last setpoint sent to it, Pa gauge.
+    pub p_d_pa: Option<f64>,
+    /// d̂c2 of its pressure loop, Pa/s (built-in rig only).
+    pub dc2_pa_s: Option<f64>,
+    /// Its faults now, in words.
+    pub faults: Vec<String>,
+    /// Its last emergency, in words.
+    pub last_emergency: Option<String>,
+    /// Overall.
+    pub health: Health,
+}
+
+/// The built-in rig as the simulated-rig panel shows it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SimSnapshot {
+    /// Run-time fault switches in force.
+    pub overrides: FaultOverrides,
+    /// The plant's own supply pressure, Pa gauge.
+    pub base_supply_pa: f64,
+    /// Supply pressure in force, Pa gauge.
+    pub supply_pa: f64,
+    /// The rig's nodes' own NMT states (the truth, not the heartbeats).
+    pub node_nmt: [NmtState; 3],
+}
+
+/// The run in progress.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunSnapshot {
+    /// Its controller.
+    pub kind: ControllerKind,
+    /// Its trajectory.
+    pub trajectory: Trajectory,
+    /// Time along the trajectory, s (negative while settling).
+    pub t_s: f64,
+    /// The Table I indexes so far.
+    pub indexes: Indexes,
+}
+
+/// The loop's state for the GUI, refreshed at about 50 Hz.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Snapshot {
+    /// Where the nodes are, in words.
+    pub source: String,
+    /// Whether this is the built-in rig.
+    pub builtin: bool,
+    /// Session state.
+    pub state: SessionState,
+    /// Link time, s.
+    pub time_s: f64,
+    /// Session counters.
+    pub stats: SessionStats,
+    /// Bus load, percent (`None` until measured).
+    pub bus_load_percent: Option<f64>,
+    /// The three nodes.
+    pub nodes: [NodeSnapshot; 3],
+    /// Faults and emergencies, newest last.
+    pub faults: Vec<String>,
+    /// The run, if one is on (also after Stop: its last indexes).
+    pub run: Option<RunSnapshot>,
+    /// Whether the controller runs now.
+    pub running: bool,
+    /// Controller settings in force.
+    pub config: ControllerConfig,
+    /// The built-in rig, if this is it.
+    pub sim: Option<SimSnapshot>,
+    /// The answer to the last command that was refused or failed.
+    pub message: Option<String>,
+    /// The MCAP file being written.
+    pub recording: Option<PathBuf>,
+    /// Rows the GUI did not take in time.
+    pub rows_dropped: u64,
+    /// Cycles run by the loop.
+    pub cycles: u64,
+}
+
+/// The GUI's end: send commands, drain rows, read the snapshot.
+pub struct LiveHandle {
+    commands: Sender<Command>,
+    rows: Receiver<Row>,
+    snapshot: Arc<Mutex<Snapshot>>,
+}
+
+impl LiveHandle {
+    /// Sends a command; the loop applies it before its next cycle.
+    pub fn send(&self, command: Command) {
+        // A loop that ended has nothing left to command.
+        let _ = self.commands.send(command);
+    }
+
+    /// The rows published since the last call, oldest first.
+    pub fn drain_rows(&self, into: &mut Vec<Row>) {
+        into.extend(self.rows.try_iter());
+    }
+
+    /// A copy of the latest snapshot.
+    pub fn snapshot(&self) -> Snapshot {
+        self.snapshot
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .clone()
+    }
+}
+
+/// Opens the MCAP recording at `path`: the tap that writes every frame.
+///
+/// The recorder (`crate::record`) is not in this build yet; this is its
+/// one seam: `Recorder::create(path, &metadata)` and a tap calling
+/// `RecordHandle::frame` go here.
+fn open_recording(path: &std::path::Path, _iface: &str) -> Result<FrameTap, String> {
+    Err(format!(
+        "cannot record to {}: MCAP recording is not in this build yet",
+        path.display()
+    ))
+}
+
+struct RunState {
+    kind: ControllerKind,
+    trajectory: Trajectory,
+    t0_s: f64,
+    indexes: IndexAccumulator,
+}
+
+/// The control side: a session and what the GUI asked of it.
+pub struct LiveLoop {
+    session: Session,
+    source: String,
+    builtin: bool,
+    iface: String,
+    nominal: NominalModel,
+    kinematics: Kinematics,
+    supply_pa: f64,
+    config: ControllerConfig,
+    run: Option<RunState>,
+    commands: Receiver<Command>,
+    rows: SyncSender<Row>,
+    snapshot: Arc<Mutex<Snapshot>>,
+    rows_dropped: u64,
+    message: Option<String>,
+    recording: Option<PathBuf>,
+    bits: Arc<AtomicU64>,
+    load: LoadGauge,
+    guess: Vector2<f64>,
+    shutdown: bool,
+    cycles: u64,
+}
+
+/// Bus load over windows of link time.
+enum LoadGauge {
+    /// The built-in rig's bus counts every bit.
+    Bus(BusLoadMeter, f64, Option<f64>),
+    /// On an interface, the bits of the frames the host sees.
+    Tap {
+        last_bits: u64,
+        last_t_s: f64,
+        percent: Option<f64>,
+    },
+}
+
+fn nan2() -> [f64; 2] {
+    [f64::NAN; 2]
+}
+
+fn nan3() -> [f64; 3] {
+    [f64::NAN; 3]
+}
+
+/// A node's faults in words and its health, from what the host knows.
+pub fn node_health(
+    view: &NodeView,
+    now_s: f64,
+    state: SessionState,
+    supervision: &Supervision,
+) -> (Vec<String>, Health) {
+    let mut faults = Vec::new();
+    let mut health = Health::Ok;
+    let mut worse = |h: Health| {
+        health = match (health, h) {
+            (Health::Fault, _) | (_, Health::Fault) => Health::Fault,
+            (Health::Warning, _) | (_, Health::Warning) => Health::Warning,
+            (a, _) => a,
+        };
+    };
+    match view.heartbeat_age_s(now_s) {
+        None => {
+            faults.push("not heard from".to_owned());
+            worse(Health::Unknown);
+            if state != SessionState::Booting {
+                worse(Health::Fault);
+            }
+        }
+        Some(age) if age > supervision.heartbeat_timeout_s => {
+            faults.push(format!("no heartbeat for {:.0} ms", age * 1e3));
+            worse(Health::Fault);
+        }
+        Some(_) => {}
+    }
+    if view.missed_run >= supervision.max_missed {
+        faults.push(format!("{} samples missed in a row", view.missed_run));
+        worse(Health::Fault);
+    } else if view.missed_run > 0 {
+        faults.push(format!("{} samples missed", view.missed_run));
+        worse(Health::Warning);
+    }
+    if view.in_error {
+        faults.push("in error (EMCY)".to_owned());
+        worse(Health::Fault);
+    }
+    if let Some(s) = view.sample {
+        let words = [
+            (StatusFlags::WATCHDOG, "watchdog tripped", Health::Fault),
+            (StatusFlags::OVERPRESSURE, "overpressure", Health::Fault),
+            (StatusFlags::SENSOR_FAULT, "sensor fault", Health::Fault),
+            (
+                StatusFlags::SETPOINT_STALE,
+                "stale setpoint",
+                Health::Warning,
+            ),
+            (
+                StatusFlags::SETPOINT_INVALID,
+                "invalid setpoint",
+                Health::Warning,
+            ),
+            (
+                StatusFlags::DUTY_SATURATED,
+                "valve saturated",
+                Health::Warning,
+            ),
+        ];
+        for (flag, word, h) in words {
+            if s.status.contains(flag) {
+                faults.push(word.to_owned());
+                worse(h);
+            }
+        }
+    }
+    let running = matches!(state, SessionState::Holding | SessionState::Running);
+    if running && view.nmt.is_some_and(|n| n != NmtState::Operational) {
+        faults.push("not operational".to_owned());
+        worse(Health::Warning);
+    }
+    (faults, health)
+}
+
+impl LiveLoop {
+    /// Opens the source of `options` and boots nothing yet: the nodes are
+    /// waited for by the first steps. An interface that cannot be opened is
+    /// an error here, with the reason.
+    pub fn open(options: &LiveOptions) -> Result<(LiveLoop, LiveHandle), SessionError> {
+        let link: Box<dyn Link> = match &options.source {
+            Source::Builtin => Box::new(BuiltinRig::new(&options.plant, SYNC_PERIOD_S)),
+            Source::Can(iface) => Box::new(CanLink::open(iface, SYNC_PERIOD_S, Pacing::Realtime)?),
+        };
+        Ok(Self::on_link(link, options))
+    }
+
+    /// A loop on `link` (for tests: any link).
+    pub fn on_link(link: Box<dyn Link>, options: &LiveOptions) -> (LiveLoop, LiveHandle) {
+        let builtin = link.rig().is_some();
+        let source = link.describe();
+        let iface = link.iface().to_owned();
+        let load = match link.rig() {
+            Some(rig) => LoadGauge::Bus(BusLoadMeter::new(rig.bus()), link.time_s(), None),
+            None => LoadGauge::Tap {
+                last_bits: 0,
+                last_t_s: link.time_s(),
+                percent: None,
+            },
+        };
+        let mut session = Session::new(
+            link,
+            Supervision {
+                sync_period_s: SYNC_PERIOD_S,
+                ..Supervision::default()
+            },
+        );
+        let bits = Arc::new(AtomicU64::new(0));
+        session.set_tap(Some(counting_tap(bits.clone(), None)));
+        let (commands_tx, commands_rx) = mpsc::channel();
+        let (rows_tx, rows_rx) = mpsc::sync_channel(ROW_CHANNEL_CAPACITY);
+        let nominal = NominalModel::new(&options.plant.nominal);
+        let kinematics = nominal.kinematics().clone();
+        let mut live = LiveLoop {
+            session,
+            source,
+            builtin,
+            iface,
+            nominal,
+            kinematics,
+            supply_pa: options.plant.nominal.air.supply_pa_gauge,
+            config: options.config.clone(),
+            run: None,
+            commands: commands_rx,
+            rows: rows_tx,
+            snapshot: Arc::new(Mutex::new(empty_snapshot(&options.config))),
+            rows_dropped: 0,
+            message: None,
+            recording: None,
+            bits,
+            load,
+            guess: Vector2::zeros(),
+            shutdown: false,
+            cycles: 0,
+        };
+        live.publish();
+        let handle = LiveHandle {
+            commands: commands_tx,
+            rows: rows_rx,
+            snapshot: live.snapshot.clone(),
+        };
+        (live, handle)
+    }
+
+    /// The session (tests look at the rig's nodes through it).
+    pub fn session(&self) -> &Session {
+        &self.session
+    }
+
+    /// Whether a [`Command::Shutdown`] came, or the GUI went away.
+    pub fn is_shut_down(&self) -> bool {
+        self.shutdown
+    }
+
+    /// The link's clock, s.
+    pub fn time_s(&self) -> f64 {
+        self.session.time_s()
+    }
+
+    /// Runs `n` steps back to back and refreshes the snapshot: lockstep,
+    /// for tests and tools.
+    pub fn run_cycles(&mut self, n: u64) -> Result<(), SessionError> {
+        for _ in 0..n {
+            if self.shutdown {
+                break;
+            }
+            self.step()?;
+        }
+        self.publish();
+        Ok(())
+    }
+
+    /// Applies the waiting commands, then runs one cycle.
+    pub fn step(&mut self) -> Result<(), SessionError> {
+        let mut changed = false;
+        loop {
+            match self.commands.try_recv() {
+                Ok(c) => {
+                    changed = true;
+                    self.apply(c)?;
+                }
+                Err(TryRecvError::Empty) => break,
+                Err(TryRecvError::Disconnected) => {
+                    self.shut_down()?;
+                    break;
+                }
+            }
+        }
+        if self.shutdown {
+            self.publish();
+            return Ok(());
+        }
+        self.apply_bus_faults();
+        if self.session.state() == SessionState::Booting {
+            // One SYNC cycle; "not yet" is the normal answer while booting.
+            match self.session.boot(0.0) {
+                Ok(()) | Err(SessionError::NoBootUp(..)) => {}
+                Err(e) => return Err(e),
+            }
+        } else {
+            self.cycle()?;
+        }
+        self.cycles += 1;
+        self.measure_load();
+        if changed || self.cycles.is_multiple_of(SNAPSHOT_EVERY) {
+            self.publish();
+        }
+        Ok(())
+    }
+
+    fn shut_down(&mut self) -> Result<(), SessionError> {
+        if !self.shutdown {
+            self.shutdown = true;
+            self.session.hold();
+            self.session.shutdown()?;
+        }
+        Ok(())
+    }
+
+    fn apply(&mut self, command: Command) -> Result<(), SessionError> {
+        match command {
+            Command::Start { kind, trajectory } => self.start(kind, trajectory)?,
+            Command::Stop => {
+                self.session.hold();
+            }
+            Command::EStop => {
+                self.session.estop()?;
+            }
+            Command::ResetNode(id) => {
+                self.session.reset_node(id)?;
+            }
+            Command::SetConfig(config) => {
+                self.config = *config;
+                if let Some(c) = self.session.controller_mut() {
+                    c.set_config(&self.config);
+                }
+            }
+            Command::SimFaults(overrides) => match self.session.link_mut().rig_mut() {
+                Some(rig) => rig.rig_mut().plant_mut().faults_mut().overrides = overrides,
+                None => self.message = Some("no simulated rig on this source".to_owned()),
+            },
+            Command::Record(path) => self.record(path),
+            Command::Shutdown => self.shut_down()?,
+        }
+        Ok(())
+    }
+
+    fn start(&mut self, kind: ControllerKind, trajectory: Trajectory) -> Result<(), SessionError> {
+        if let Err(e) = trajectory.validate() {
+            self.message = Some(format!("trajectory refused: {e}"));
+            return Ok(());
+        }
+        if self.session.state() == SessionState::Booting {
+            self.message = Some("the nodes have not all booted yet".to_owned());
+            return Ok(());
+        }
+        self.session.hold();
+        self.session.start()?;
+        // The first cycle after Start brings the first samples.
+        let first = self.session.cycle(None)?;
+        self.publish_row(first.t_s, None, None);
+        self.session.run(Controller::new(
+            kind,
+            &self.config,
+            self.nominal.clone(),
+            self.supply_pa,
+        ));
+        self.message = None;
+        self.run = Some(RunState {
+            kind,
+            trajectory,
+            t0_s: self.session.time_s() + SETTLE_S,
+            indexes: IndexAccumulator::new(SYNC_PERIOD_S, trajectory.period_s()),
+        });
+        Ok(())
+    }
+
+    fn record(&mut self, path: Option<PathBuf>) {
+        let recorder = match &path {
+            None => None,
+            Some(p) => match open_recording(p, &self.iface) {
+                Ok(tap) => Some(tap),
+                Err(e) => {
+                    self.message = Some(e);
+                    return;
+                }
+            },
+        };
+        self.recording = path;
+        self.session
+            .set_tap(Some(counting_tap(self.bits.clone(), recorder)));
+    }
+
+    fn apply_bus_faults(&mut self) {
+        let t_s = self.session.time_s();
+        if let Some(rig) = self.session.link_mut().rig_mut() {
+            let bus = rig.bus().clone();
+            rig.rig_mut().plant_mut().faults_mut().apply_to_bus(
+                t_s,
+                &bus,
+                ["node1", "node2", "node3"],
+            );
+        }
+    }
+
+    fn reference(&self, t_s: f64) -> Option<(Reference, f64)> {
+        let run = self.run.as_ref()?;
+        let t = t_s - run.t0_s;
+        Some(if t < 0.0 {
+            let start = run.trajectory.at(0.0);
+            let still = Reference {
+                theta: start.theta,
+                theta_dot: Vector2::zeros(),
+                theta_ddot: Vector2::zeros(),
+                theta_dddot: Vector2::zeros(),
+            };
+            (still, t)
+        } else {
+            (run.trajectory.at(t), t)
+        })
+    }
+
+    fn cycle(&mut self) -> Result<(), SessionError> {
+        let t_now = self.session.time_s();
+        let running = self.session.state() == SessionState::Running;
+        let reference = if running { self.reference(t_now) } else { None };
+        let cycle = self.session.cycle(reference.as_ref().map(|(r, _)| r))?;
+        if let (Some(out), Some((_, t_run)), Some(run)) =
+            (&cycle.control, reference, self.run.as_mut())
+            && t_run >= 0.0
+        {
+            let duty = cycle
+                .samples
+                .map(|s| s.map_or(f64::NAN, |s| f64::from(s.duty)));
+            run.indexes.push([out.z1.x, out.z1.y], duty);
+        }
+        if matches!(cycle.state, SessionState::Holding | SessionState::Running) {
+            self.publish_row(cycle.t_s, cycle.control.as_ref(), reference.map(|(r, _)| r));
+        }
+        Ok(())
+    }
+
+    fn publish_row(
+        &mut self,
+        t_s: f64,
+        control: Option<&crate::control::controller::ControlOutput>,
+        reference: Option<Reference>,
+    ) {
+        let nodes = self.session.nodes();
+        let samples = nodes.each_ref().map(|n| n.sample);
+        let f =
+            |g: fn(&NodeSample) -> f32| samples.map(|s| s.map_or(f64::NAN, |s| f64::from(g(&s))));
+        let contraction_m = f(|s| s.contraction_m);
+        let p_pa = f(|s| s.pressure_pa);
+        let duty = f(|s| s.duty);
+        let p_d_pa = nodes
+            .each_ref()
+            .map(|n| n.setpoint.map_or(f64::NAN, |s| f64::from(s.p_d_pa)));
+        let theta_rad = match control {
+            Some(out) => [out.posture.theta.x, out.posture.theta.y],
+            None => {
+                let x = Vector3::from(contraction_m);
+                match self.kinematics.forward(&x, &self.guess) {
+                    Ok(theta) => {
+                        self.guess = theta;
+                        [theta.x, theta.y]
+                    }
+                    Err(_) => nan2(),
+                }
+            }
+        };
+        let theta_d_rad = reference.map_or_else(nan2, |r| [r.theta.x, r.theta.y]);
+        let row = Row {
+            t_s,
+            theta_rad,
+            theta_d_rad,
+            error_rad: control.map_or_else(nan2, |o| [o.z1.x, o.z1.y]),
+            dc1_n_m: control.map_or_else(nan2, |o| [o.dc1.x, o.dc1.y]),
+            dc2_pa_s: self.dc2().map_or_else(nan3, |d| d.map(f64::from)),
+            beta: control.map_or([f64::NAN; 8], |o| std::array::from_fn(|i| o.beta[i])),
+            p_pa,
+            p_d_pa,
+            duty,
+            contraction_m,
+        };
+        match self.rows.try_send(row) {
+            Ok(()) => {}
+            Err(TrySendError::Full(_)) => self.rows_dropped += 1,
+            Err(TrySendError::Disconnected(_)) => self.shutdown = true,
+        }
+    }
+
+    /// d̂c2 of the rig's nodes: only the built-in rig can be asked.
+    fn dc2(&self) -> Option<[f32; 3]> {
+        let rig = self.session.link().rig()?;
+        let nodes = rig.rig().nodes();
+        Some(std::array::from_fn(|i| nodes[i].pressure_loop().dc2_pa_s()))
+    }
+
+    fn measure_load(&mut self) {
+        let t_s = self.session.time_s();
+        match &mut self.load {
+            LoadGauge::Bus(meter, last_t_s, percent) => {
+                if t_s - *last_t_s >= LOAD_WINDOW_S
+                    && let Some(rig) = self.session.link().rig()
+                {
+                    *percent = Some(meter.sample(rig.bus()));
+                    *last_t_s = t_s;
+                }
+            }
+            LoadGauge::Tap {
+                last_bits,
+                last_t_s,
+                percent,
+            } => {
+                let dt = t_s - *last_t_s;
+                if dt >= LOAD_WINDOW_S {
+                    let bits = self.bits.load(Ordering::Relaxed);
+                    // 1 Mbit/s, the rig's bit rate.
+                    *percent = Some((bits - *last_bits) as f64 / (dt * 1e6) * 100.0);
+                    *last_bits = bits;
+                    *last_t_s = t_s;
+                }
+            }
+        }
+    }
+
+    fn publish(&mut self) {
+        let snapshot = self.build_snapshot();
+        *self.snapshot.lock().unwrap_or_else(PoisonError::into_inner) = snapshot;
+    }
+
+    fn build_snapshot(&self) -> Snapshot {
+        let s = &self.session;
+        let now = s.time_s();
+        let supervision = Supervision {
+            sync_period_s: SYNC_PERIOD_S,
+            ..Supervision::default()
+        };
+        let dc2 = self.dc2();
+        let nodes = std::array::from_fn(|i| {
+            let v = &s.nodes()[i];
+            let (faults, health) = node_health(v, now, s.state(), &supervision);
+            NodeSnapshot {
+                id: v.id,
+                nmt: v.nmt,
+                heartbeat_age_s: v.heartbeat_age_s(now),
+                sample: v.sample,
+                p_d_pa: v.setpoint.map(|p| f64::from(p.p_d_pa)),
+                dc2_pa_s: dc2.map(|d| f64::from(d[i])),
+                faults,
+                last_emergency: v.emergencies.last().cloned(),
+                health,
+            }
+        });
+        let sim = s.link().rig().map(|rig| {
+            let plant = rig.rig().plant();
+            let base = plant.air().supply_pa_gauge;
+            SimSnapshot {
+                overrides: plant.faults().overrides.clone(),
+                base_supply_pa: base,
+                supply_pa: plant.faults().plant(now, base).supply_pa_gauge,
+                node_nmt: std::array::from_fn(|i| rig.rig().nodes()[i].nmt_state()),
+            }
+        });
+        let faults = s.faults();
+        Snapshot {
+            source: self.source.clone(),
+            builtin: self.builtin,
+            state: s.state(),
+            time_s: now,
+            stats: s.stats(),
+            bus_load_percent: match &self.load {
+                LoadGauge::Bus(_, _, p) => *p,
+                LoadGauge::Tap { percent, .. } => *percent,
+            },
+            nodes,
+            faults: faults[faults.len().saturating_sub(FAULTS_SHOWN)..].to_vec(),
+            run: self.run.as_ref().map(|r| RunSnapshot {
+                kind: r.kind,
+                trajectory: r.trajectory,
+                t_s: now - r.t0_s,
+                indexes: r.indexes.finish(),
+            }),
+            running: s.state() == SessionState::Running,
+            config: self.config.clone(),
+            sim,
+            message: self.message.clone(),
+            recording: self.recording.clone(),
+            rows_dropped: self.rows_dropped,
+            cycles: self.cycles,
+        }
+    }
+}
+
+fn counting_tap(bits: Arc<AtomicU64>, mut inner: Option<FrameTap>) -> FrameTap {
+    Box::new(move |direction: Direction, t_s, frame| {
+        bits.fetch_add(u64::from(frame_bits(frame)), Ordering::Relaxed);
+        if let Some(tap) = &mut inner {
+            tap(direction, t_s, frame);
+        }
+    })
+}
+
+fn empty_snapshot(config: &ControllerConfig) -> Snapshot {
+    Snapshot {
+        source: String::new(),
+        builtin: false,
+        state: SessionState::Booting,
+        time_s: 0.0,
+        stats: SessionStats::default(),
+        bus_load_percent: None,
+        nodes: NODES.map(|id| NodeSnapshot {
+            id,
+            nmt: None,
+            heartbeat_age_s: None,
+            sample: None,
+            p_d_pa: None,
+            dc2_pa_s: None,
+            faults: Vec::new(),
+            last_emergency: None,
+            health: Health::Unknown,
+        }),
+        faults: Vec::new(),
+        run: None,
+        running: false,
+        config: config.clone(),
+        sim: None,
+        message: None,
+        recording: None,
+        rows_dropped: 0,
+        cycles: 0,
+    }
+}
+
+/// The loop running on its own thread.
+pub struct LiveThread {
+    join: Option<std::thread::JoinHandle<()>>,
+    stop: Sender<Command>,
+}
+
+impl LiveThread {
+    /// Asks the loop to stop the nodes and end, and waits for it.
+    pub fn shutdown(mut self) {
+        self.end();
+    }
+
+    fn end(&mut self) {
+        let _ = self.stop.send(Command::Shutdown);
+        if let Some(j) = self.join.take() {
+            // A loop that panicked has nothing more to say here.
+            let _ = j.join();
+        }
+    }
+}
+
+impl Drop for LiveThread {
+    fn drop(&mut self) {
+        self.end();
+    }
+}
+
+/// Runs `live` on its own thread. On the built-in rig each cycle waits
+/// until simulated time has caught up with the wall clock (a rig that falls
+/// more than 0.25 s behind starts counting again from now, rather than
+/// racing to catch up); an interface paces itself. `on_cycle` is called
+/// after every step (the GUI asks for a repaint there). A link error is
+/// shown in the snapshot and the loop tries again 0.1 s later.
+pub fn spawn(
+    mut live: LiveLoop,
+    handle: &LiveHandle,
+    on_cycle: impl Fn() + Send + 'static,
+) -> std::io::Result<LiveThread> {
+    let stop = handle.commands.clone();
+    let builtin = live.builtin;
+    let join = std::thread::Builder::new()
+        .name("pamrig-control".to_owned())
+        .spawn(move || {
+            let mut wall0 = Instant::now();
+            let mut sim0 = live.time_s();
+            let mut n = 0u64;
+            while !live.is_shut_down() {
+                if let Err(e) = live.step() {
+                    live.message = Some(format!("link: {e}"));
+                    live.publish();
+                    std::thread::sleep(Duration::from_millis(100));
+                }
+                n += 1;
+                if n.is_multiple_of(8) {
+                    on_cycle();
+                }
+                if builtin {
+                    let ahead = (live.time_s() - sim0) - wall0.elapsed().as_secs_f64();
+                    if ahead > 0.0 {
+                        std::thread::sleep(Duration::from_secs_f64(ahead));
+                    } else if ahead < -0.25 {
+                        wall0 = Instant::now();
+                        sim0 = live.time_s();
+                    }
+                }
+            }
+            on_cycle();
+        })?;
+    Ok(LiveThread {
+        join: Some(join),
+        stop,
+    })
+}
