@@ -8,5 +8,7 @@ pub mod busload_report;
 pub mod candump;
 pub mod control;
 pub mod decode;
+pub mod gui;
+pub mod live;
 pub mod runner;
 pub mod session;

@@ -18,6 +18,8 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
+    /// Open the desktop GUI (also what plain `pamrig` does).
+    Gui(pamrig_gui_args::GuiArgs),
     /// Run a closed-loop experiment (the built-in simulated rig unless --can)
     /// and print the paper's Table I indexes.
     Run(RunArgs),
@@ -120,6 +122,8 @@ enum TrajectoryArg {
     Varying,
 }
 
+mod pamrig_gui_args;
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match run(cli) {
@@ -143,11 +147,8 @@ fn is_broken_pipe(e: &anyhow::Error) -> bool {
 fn run(cli: Cli) -> anyhow::Result<()> {
     let stdout = io::stdout().lock();
     match cli.command {
-        None => {
-            anyhow::bail!(
-                "the desktop GUI is not built yet; see `pamrig --help` for the commands there are"
-            )
-        }
+        None => pamrig_gui_args::run(pamrig_gui_args::GuiArgs::default()),
+        Some(Command::Gui(args)) => pamrig_gui_args::run(args),
         Some(Command::Run(args)) => run_experiment(args, stdout),
         Some(Command::Decode { json }) => {
             let format = if json { Format::Json } else { Format::Text };

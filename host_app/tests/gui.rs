@@ -1,0 +1,182 @@
+//! The GUI driven through its real widgets (egui_kittest), the control loop stepped in lockstep beside it.
+
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use egui::{Key, Modifiers};
+use egui_kittest::kittest::Queryable;
+use egui_kittest::{Harness, SnapshotOptions};
+use pamrig::control::config::ControllerConfig;
+use pamrig::gui::{AppOptions, PamrigApp};
+use pamrig::live::{LiveLoop, LiveOptions, SYNC_PERIOD_S, Source};
+use pamrig::session::{BuiltinRig, SessionState};
+use pamrig_protocol::NmtState;
+use pamrig_sim::PlantFile;
+
+struct Rig<'a> {
+    live: LiveLoop,
+    ui: Harness<'a, PamrigApp>,
+}
+
+impl Rig<'_> {
+    /// The GUI on the default built-in rig, nodes booted.
+    fn new() -> Self {
+        let plant = PlantFile::default_plant().unwrap();
+        let options = LiveOptions {
+            source: Source::Builtin,
+            plant: plant.clone(),
+            config: ControllerConfig::paper().unwrap(),
+        };
+        let link = BuiltinRig::new(&plant, SYNC_PERIOD_S);
+        let (mut live, handle) = LiveLoop::on_link(Box::new(link), &options);
+        live.run_cycles(50).unwrap();
+        let app_options = AppOptions {
+            geometry: plant.nominal.geometry.clone(),
+            start_at_once: false,
+            screenshot: None,
+            config_from_file: true,
+            show_frame_time: false,
+        };
+        let ui = Harness::builder()
+            .with_size(egui::vec2(1480.0, 920.0))
+            .build_eframe(move |_cc| PamrigApp::new(handle, None, app_options, None));
+        let mut rig = Rig { live, ui };
+        rig.frame();
+        rig
+    }
+
+    /// One GUI frame: what was clicked is sent, what the loop published is drawn.
+    fn frame(&mut self) {
+        self.ui.step();
+    }
+
+    /// `seconds` of the rig in lockstep, then a frame.
+    fn run_s(&mut self, seconds: f64) {
+        self.live
+            .run_cycles((seconds / SYNC_PERIOD_S).round() as u64)
+            .unwrap();
+        self.frame();
+    }
+
+    fn click(&mut self, label: &str) {
+        self.ui.get_by_label(label).click();
+        self.frame();
+    }
+
+    fn rig_nmt(&self) -> Vec<NmtState> {
+        let rig = self.live.session().link().rig().unwrap();
+        rig.rig().nodes().iter().map(|n| n.nmt_state()).collect()
+    }
+
+    fn node_label(&self, id: u8) -> String {
+        let prefix = format!("node {id} ·");
+        let node = self.ui.get_by_label_contains(&prefix);
+        node.value().unwrap_or_default()
+    }
+
+    /// Replaces the text of the field labelled `label`.
+    fn type_into(&mut self, label: &str, text: &str) {
+        self.ui.get_by_label(label).focus();
+        self.frame();
+        self.ui.key_press_modifiers(Modifiers::COMMAND, Key::A);
+        self.frame();
+        self.ui.get_by_label(label).type_text(text);
+        self.frame();
+    }
+}
+
+fn snapshot_options() -> SnapshotOptions {
+    // Software rendering differs a little between mesa versions.
+    SnapshotOptions::new().threshold(1.5).max_failed_pixels(400)
+}
+
+#[test]
+fn start_makes_the_posture_follow_the_sine() {
+    let mut rig = Rig::new();
+    assert_eq!(rig.ui.state().snapshot().state, SessionState::Ready);
+    rig.click("Start");
+    // 1 s of settling, then 4 s of the paper's 15 s sine: θ_d near (3°, 5°).
+    rig.run_s(5.0);
+    let app = rig.ui.state();
+    assert_eq!(app.snapshot().state, SessionState::Running);
+    let last = *app.history().last().unwrap();
+    let theta = last.theta_rad.map(f64::to_degrees);
+    let theta_d = last.theta_d_rad.map(f64::to_degrees);
+    assert!(theta_d[0] > 2.5 && theta_d[1] > 4.5, "θ_d = {theta_d:?}");
+    for k in 0..2 {
+        assert!(
+            (theta[k] - theta_d[k]).abs() < 0.5,
+            "axis {k}: θ = {theta:?}, θ_d = {theta_d:?}"
+        );
+    }
+    assert!(rig.ui.query_by_label("RUNNING").is_some());
+    let indexes = &app.snapshot().run.as_ref().unwrap().indexes;
+    assert!(indexes.samples > 1000);
+    rig.ui
+        .snapshot_options("gui_running_sine", &snapshot_options());
+}
+
+#[test]
+fn the_estop_button_sends_every_node_to_its_safe_state() {
+    let mut rig = Rig::new();
+    rig.click("Start");
+    rig.run_s(1.5);
+    assert_eq!(rig.rig_nmt(), vec![NmtState::Operational; 3]);
+    rig.click("E-STOP");
+    rig.run_s(0.1);
+    assert_eq!(rig.rig_nmt(), vec![NmtState::Stopped; 3]);
+    assert_eq!(rig.ui.state().snapshot().state, SessionState::EStopped);
+    assert!(rig.ui.query_by_label("E-STOPPED").is_some());
+}
+
+#[test]
+fn the_escape_key_is_an_estop() {
+    let mut rig = Rig::new();
+    rig.click("Start");
+    rig.run_s(1.0);
+    rig.ui.key_press(Key::Escape);
+    rig.frame();
+    rig.run_s(0.1);
+    assert_eq!(rig.rig_nmt(), vec![NmtState::Stopped; 3]);
+}
+
+#[test]
+fn a_silenced_node_is_shown_faulted() {
+    let mut rig = Rig::new();
+    rig.click("Start");
+    rig.run_s(1.0);
+    assert!(rig.node_label(2).contains("OK"), "{}", rig.node_label(2));
+    rig.click("silence node 2");
+    rig.run_s(0.5);
+    assert!(rig.node_label(2).contains("FAULT"), "{}", rig.node_label(2));
+    assert!(rig.node_label(1).contains("OK"), "{}", rig.node_label(1));
+    assert_eq!(rig.ui.state().snapshot().state, SessionState::Faulted);
+    rig.ui
+        .snapshot_options("gui_silenced_node", &snapshot_options());
+}
+
+#[test]
+fn invalid_gains_are_refused_and_valid_ones_applied_between_cycles() {
+    let mut rig = Rig::new();
+    rig.click("Start");
+    rig.run_s(0.2);
+    rig.type_into("K2 θx, N·m·s/rad", "-5");
+    rig.click("Apply gains");
+    let refused = rig.ui.get_by_label_contains("refused:");
+    let text = refused.value().unwrap_or_default();
+    assert!(
+        text.contains("gains.k2[0]") && text.contains("positive"),
+        "{text}"
+    );
+    rig.run_s(0.1);
+    let gains = |rig: &Rig| {
+        let c = rig.live.session().controller().unwrap().config();
+        (c.gains.k2[0], rig.ui.state().snapshot().config.gains.k2[0])
+    };
+    assert_eq!(gains(&rig), (30.0, 30.0));
+    rig.type_into("K2 θx, N·m·s/rad", "40");
+    rig.click("Apply gains");
+    assert!(rig.ui.query_by_label_contains("refused:").is_none());
+    rig.run_s(0.1);
+    assert_eq!(gains(&rig), (40.0, 40.0));
+    assert_eq!(rig.ui.state().snapshot().state, SessionState::Running);
+}
