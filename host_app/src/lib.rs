@@ -1,8 +1,9 @@
 //! pamrig's host application.
 //!
 //! The host runs the task-space half of the controller, supervises the driver
-//! nodes over CAN and shows the rig in a desktop GUI. So far this crate holds
-//! the CAN tools: decoding candump captures and computing the bus load.
+//! nodes over CAN and shows the rig in a desktop GUI: the CAN tools (decoding
+//! candump captures, the bus load), the controller, the session and the
+//! runner, the GUI's control loop (`live`) and the GUI (`gui`).
 
 pub mod busload_report;
 pub mod candump;
