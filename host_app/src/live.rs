@@ -739,7 +739,7 @@ impl LiveLoop {
                 if dt >= LOAD_WINDOW_S {
                     let bits = self.bits.load(Ordering::Relaxed);
                     // 1 Mbit/s, the rig's bit rate.
-                    *percent = Some((bits - *last_bits) as f64 / (dt * 1e6) * 100.0);
+                    *percent = Some(bits.saturating_sub(*last_bits) as f64 / (dt * 1e6) * 100.0);
                     *last_bits = bits;
                     *last_t_s = t_s;
                 }
@@ -927,4 +927,111 @@ pub fn spawn(
         join: Some(join),
         stop,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn builtin() -> (LiveLoop, LiveHandle) {
+        let plant = PlantFile::default_plant().unwrap();
+        let options = LiveOptions {
+            source: Source::Builtin,
+            plant: plant.clone(),
+            config: ControllerConfig::paper().unwrap(),
+        };
+        LiveLoop::on_link(Box::new(BuiltinRig::new(&plant, SYNC_PERIOD_S)), &options)
+    }
+
+    fn run_rows(cycles: u64) -> Vec<Row> {
+        let (mut live, handle) = builtin();
+        live.run_cycles(20).unwrap();
+        handle.send(Command::Start {
+            kind: ControllerKind::Diarc,
+            trajectory: Trajectory::paper_sine(),
+        });
+        live.run_cycles(cycles).unwrap();
+        let mut rows = Vec::new();
+        handle.drain_rows(&mut rows);
+        rows
+    }
+
+    #[test]
+    fn the_loop_in_lockstep_gives_the_same_rows_twice() {
+        let a = run_rows(600);
+        let b = run_rows(600);
+        assert!(a.len() > 500, "{} rows", a.len());
+        // NaN-aware: compare the bits.
+        let bits = |rows: &[Row]| -> Vec<u64> {
+            rows.iter()
+                .flat_map(|r| {
+                    [
+                        r.t_s,
+                        r.theta_rad[0],
+                        r.theta_rad[1],
+                        r.p_pa[0],
+                        r.duty[2],
+                        r.beta[3],
+                    ]
+                })
+                .map(f64::to_bits)
+                .collect()
+        };
+        assert_eq!(bits(&a), bits(&b));
+    }
+
+    #[test]
+    fn start_before_boot_is_refused_in_words_and_a_full_row_channel_counts_drops() {
+        let (mut live, handle) = builtin();
+        handle.send(Command::Start {
+            kind: ControllerKind::Darc,
+            trajectory: Trajectory::paper_sine(),
+        });
+        live.step().unwrap();
+        let s = handle.snapshot();
+        assert!(s.message.unwrap().contains("booted"));
+        assert!(s.run.is_none());
+        live.run_cycles(20).unwrap();
+        handle.send(Command::Start {
+            kind: ControllerKind::Darc,
+            trajectory: Trajectory::paper_sine(),
+        });
+        // Nobody drains: past the channel's capacity rows are dropped, not waited for.
+        live.run_cycles(ROW_CHANNEL_CAPACITY as u64 + 100).unwrap();
+        let s = handle.snapshot();
+        assert!(s.running);
+        assert!(s.rows_dropped >= 100, "{} dropped", s.rows_dropped);
+    }
+
+    #[test]
+    fn a_silent_node_is_a_fault_in_words_and_the_others_stay_ok() {
+        let (mut live, handle) = builtin();
+        live.run_cycles(20).unwrap();
+        handle.send(Command::Start {
+            kind: ControllerKind::Diarc,
+            trajectory: Trajectory::paper_sine(),
+        });
+        live.run_cycles(100).unwrap();
+        assert!(
+            handle
+                .snapshot()
+                .nodes
+                .iter()
+                .all(|n| n.health == Health::Ok)
+        );
+        handle.send(Command::SimFaults(FaultOverrides {
+            silent: [None, None, Some(true)],
+            ..FaultOverrides::default()
+        }));
+        live.run_cycles(200).unwrap();
+        let s = handle.snapshot();
+        assert_eq!(s.state, SessionState::Faulted);
+        assert_eq!(s.nodes[2].health, Health::Fault);
+        assert!(
+            s.nodes[2].faults.iter().any(|f| f.contains("missed")),
+            "{:?}",
+            s.nodes[2].faults
+        );
+        assert_eq!(s.nodes[0].health, Health::Ok);
+    }
 }
