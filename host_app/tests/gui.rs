@@ -85,8 +85,10 @@ impl Rig<'_> {
 }
 
 fn snapshot_options() -> SnapshotOptions {
-    // Software rendering differs a little between mesa versions.
-    SnapshotOptions::new().threshold(1.5).max_failed_pixels(400)
+    // Mesa's software Vulkan renders the same run after run: each pixel may
+    // differ by kittest's default colour tolerance, none beyond it (a changed
+    // digit in a gains field is 14 pixels).
+    SnapshotOptions::new().threshold(0.6).max_failed_pixels(0)
 }
 
 #[test]
