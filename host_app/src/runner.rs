@@ -294,7 +294,7 @@ pub fn run_on(
 
 /// Writes one cycle's decoded topics; `/bus` every 50 cycles.
 #[allow(clippy::too_many_arguments)]
-fn record_cycle(
+pub(crate) fn record_cycle(
     rec: &RecordHandle,
     log_time_ns: u64,
     session: &Session,
