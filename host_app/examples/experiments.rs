@@ -1,7 +1,7 @@
 //! Runs the Sec. V experiments on every plant file and prints a Markdown table:
 //! `cargo run --release -p pamrig --example experiments`.
 #![allow(clippy::unwrap_used, clippy::print_stdout, missing_docs)]
-use pamrig::control::config::{ControllerConfig, ControllerKind};
+use pamrig::control::config::ControllerKind;
 use pamrig::control::trajectory::Trajectory;
 use pamrig::runner::{RunSpec, run_builtin};
 use pamrig_sim::PlantFile;
@@ -72,17 +72,7 @@ fn main() {
     println!("| run | controller | L2[e] (°) | e_M (°) | e_F (°) | c_u | max p (kPa) |");
     println!("|---|---|---|---|---|---|---|");
     for (what, kind, trajectory, plant, duration_s) in cases {
-        let spec = RunSpec {
-            controller: kind,
-            config: ControllerConfig::paper().unwrap(),
-            trajectory,
-            duration_s,
-            plant,
-            sync_period_s: 0.002,
-            max_missed: 10,
-            trace_every: 0,
-            settle_s: 3.0,
-        };
+        let spec = RunSpec::paper(kind, trajectory, plant, duration_s).unwrap();
         let r = run_builtin(&spec, |_| {}).unwrap();
         let i = &r.indexes;
         println!(

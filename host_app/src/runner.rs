@@ -42,6 +42,29 @@ pub struct RunSpec {
     pub settle_s: f64,
 }
 
+impl RunSpec {
+    /// A run with the paper's Sec. V settings: its gains, SYNC every 2 ms, a
+    /// node lost after 10 missed samples, 3 s holding the start posture, no trace.
+    pub fn paper(
+        controller: ControllerKind,
+        trajectory: Trajectory,
+        plant: PlantFile,
+        duration_s: f64,
+    ) -> Result<Self, crate::control::config::ConfigError> {
+        Ok(Self {
+            controller,
+            config: ControllerConfig::paper()?,
+            trajectory,
+            duration_s,
+            plant,
+            sync_period_s: 0.002,
+            max_missed: 10,
+            trace_every: 0,
+            settle_s: 3.0,
+        })
+    }
+}
+
 /// One row of a run's trace.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TraceRow {

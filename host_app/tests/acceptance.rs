@@ -5,7 +5,7 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-use pamrig::control::config::{ControllerConfig, ControllerKind};
+use pamrig::control::config::ControllerKind;
 use pamrig::control::trajectory::Trajectory;
 use pamrig::runner::{RunResult, RunSpec, run_builtin};
 use pamrig_sim::PlantFile;
@@ -24,17 +24,7 @@ fn spec(
     plant: PlantFile,
     duration_s: f64,
 ) -> RunSpec {
-    RunSpec {
-        controller,
-        config: ControllerConfig::paper().unwrap(),
-        trajectory,
-        duration_s,
-        plant,
-        sync_period_s: 0.002,
-        max_missed: 10,
-        trace_every: 0,
-        settle_s: 3.0,
-    }
+    RunSpec::paper(controller, trajectory, plant, duration_s).unwrap()
 }
 
 fn run(spec: &RunSpec) -> RunResult {

@@ -134,6 +134,26 @@ fn sim(extra: &[&str]) -> Proc {
     Proc::spawn("pamrig-sim", &mut cmd)
 }
 
+/// `pamrig-sim --can vcan0` with `extra`, once it says it serves; its stdout lines.
+fn serving_sim(extra: &[&str]) -> (Proc, mpsc::Receiver<String>) {
+    let mut s = sim(extra);
+    let rx = s.lines();
+    wait_line(&rx, "serving nodes", Duration::from_secs(10));
+    (s, rx)
+}
+
+/// `candump -L vcan0`, listening. It ends by itself 2 s after the last frame,
+/// so its output is flushed (a killed candump loses what it buffered); its
+/// socket buffer is large enough for a lockstep run's bursts.
+fn candump() -> Proc {
+    let p = Proc::spawn(
+        "candump",
+        Command::new("candump").args(["-L", "-T", "2000", "-r", "16777216", IFACE]),
+    );
+    std::thread::sleep(Duration::from_millis(300));
+    p
+}
+
 fn host(args: &[&str]) -> Proc {
     let mut cmd = Command::new(bin("pamrig"));
     cmd.arg("run").args(args);
@@ -160,9 +180,7 @@ const RUN: [&str; 4] = ["--duration-s", "10", "--settle-s", "1"];
 #[test]
 #[ignore = "needs vcan0: tests/vcan/vm.sh"]
 fn lockstep_over_vcan_matches_the_in_process_run() {
-    let mut s = sim(&[]);
-    let rx = s.lines();
-    wait_line(&rx, "serving nodes", Duration::from_secs(10));
+    let (_s, _rx) = serving_sim(&[]);
     let mut args = vec!["--can", IFACE, "--json"];
     args.extend(RUN);
     let over_can = host(&args).wait(Duration::from_secs(300));
@@ -193,9 +211,7 @@ fn lockstep_over_vcan_matches_the_in_process_run() {
 #[test]
 #[ignore = "needs vcan0: tests/vcan/vm.sh"]
 fn real_time_over_vcan_runs_without_a_fault() {
-    let mut s = sim(&["--realtime"]);
-    let rx = s.lines();
-    wait_line(&rx, "serving nodes", Duration::from_secs(10));
+    let (_s, _rx) = serving_sim(&["--realtime"]);
     let mut args = vec!["--can", IFACE, "--realtime", "--json"];
     args.extend(RUN);
     let out = host(&args).wait(Duration::from_secs(60));
@@ -215,17 +231,13 @@ fn real_time_over_vcan_runs_without_a_fault() {
 #[test]
 #[ignore = "needs vcan0: tests/vcan/vm.sh"]
 fn a_storm_of_random_frames_is_survived() {
-    let mut s = sim(&[]);
-    let rx = s.lines();
-    wait_line(&rx, "serving nodes", Duration::from_secs(10));
+    let (s, _rx) = serving_sim(&[]);
     let mut args = vec!["--can", IFACE, "--json"];
     args.extend(RUN);
     let calm = json(&host(&args).wait(Duration::from_secs(300)));
     drop(s);
 
-    let mut s = sim(&[]);
-    let rx = s.lines();
-    wait_line(&rx, "serving nodes", Duration::from_secs(10));
+    let (mut s, _rx) = serving_sim(&[]);
     // Random identifiers (the protocol's among them), lengths and data, every 2 ms.
     let _storm = Proc::spawn(
         "cangen",
@@ -254,10 +266,18 @@ fn a_storm_of_random_frames_is_survived() {
 #[test]
 #[ignore = "needs vcan0: tests/vcan/vm.sh"]
 fn a_killed_sim_is_noticed_and_the_host_exits_with_an_error() {
-    let mut s = sim(&["--realtime"]);
-    let rx = s.lines();
-    wait_line(&rx, "serving nodes", Duration::from_secs(10));
-    let mut h = host(&["--can", IFACE, "--realtime", "--duration-s", "30"]);
+    let (mut s, _rx) = serving_sim(&["--realtime"]);
+    let dir = scratch("killed-sim");
+    let log = dir.join("run.mcap");
+    let mut h = host(&[
+        "--can",
+        IFACE,
+        "--realtime",
+        "--duration-s",
+        "30",
+        "--log",
+        log.to_str().unwrap(),
+    ]);
     std::thread::sleep(Duration::from_secs(4));
     s.kill();
     let killed = Instant::now();
@@ -271,14 +291,109 @@ fn a_killed_sim_is_noticed_and_the_host_exits_with_an_error() {
     );
     // Three heartbeat periods, plus the time to stop and exit.
     assert!(noticed < Duration::from_secs(2), "took {noticed:?}");
+    // The recording was closed on the way out and reads to its end.
+    let report = Command::new(bin("pamrig"))
+        .args(["report", log.to_str().unwrap(), "--json", "--no-figures"])
+        .output()
+        .unwrap();
+    assert!(
+        report.status.success(),
+        "{}",
+        String::from_utf8_lossy(&report.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&report.stdout).unwrap();
+    assert!(v["truncated"].is_null(), "{v}");
+    assert!(v["messages"]["can_raw"].as_u64().unwrap() > 1000, "{v}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("pamrig-vcan-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// `id#data` of every candump log line, sorted (the interface and time left out).
+fn frames_of(candump_log: &str) -> Vec<String> {
+    let mut v: Vec<String> = candump_log
+        .lines()
+        .filter_map(|l| l.split_whitespace().nth(2).map(str::to_owned))
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+#[ignore = "needs vcan0: tests/vcan/vm.sh"]
+fn the_recording_holds_exactly_what_candump_saw() {
+    let dir = scratch("mcap");
+    let log = dir.join("run.mcap");
+    let (s, _rx) = serving_sim(&[]);
+    let dump = candump();
+    let out = host(&[
+        "--can",
+        IFACE,
+        "--duration-s",
+        "2",
+        "--settle-s",
+        "0.5",
+        "--log",
+        log.to_str().unwrap(),
+    ])
+    .wait(Duration::from_secs(300));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let captured = String::from_utf8(dump.wait(Duration::from_secs(30)).stdout).unwrap();
+    drop(s);
+    let replayed = Command::new(bin("pamrig"))
+        .args(["replay", log.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(replayed.status.success());
+    let (seen, recorded) = (
+        frames_of(&captured),
+        frames_of(&String::from_utf8(replayed.stdout).unwrap()),
+    );
+    assert!(seen.len() > 1250 * 7, "only {} frames captured", seen.len());
+    assert_eq!(
+        seen.len(),
+        recorded.len(),
+        "candump saw {}, the file has {}",
+        seen.len(),
+        recorded.len()
+    );
+    assert!(seen == recorded, "the same count but not the same frames");
+
+    // `pamrig replay --can` puts them back on the bus, and they decode.
+    let listen = candump();
+    let sent = Command::new(bin("pamrig"))
+        .args([
+            "replay",
+            log.to_str().unwrap(),
+            "--can",
+            IFACE,
+            "--speed",
+            "4",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        sent.status.success(),
+        "{}",
+        String::from_utf8_lossy(&sent.stderr)
+    );
+    let heard = String::from_utf8(listen.wait(Duration::from_secs(60)).stdout).unwrap();
+    assert_eq!(frames_of(&heard), recorded);
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
 #[ignore = "needs vcan0: tests/vcan/vm.sh"]
 fn a_killed_host_trips_every_watchdog() {
-    let mut s = sim(&["--realtime"]);
-    let rx = s.lines();
-    wait_line(&rx, "serving nodes", Duration::from_secs(10));
+    let (_s, rx) = serving_sim(&["--realtime"]);
     let mut h = host(&["--can", IFACE, "--realtime", "--duration-s", "30"]);
     std::thread::sleep(Duration::from_secs(4));
     h.kill();
@@ -301,14 +416,10 @@ fn a_killed_host_trips_every_watchdog() {
 #[test]
 #[ignore = "needs vcan0: tests/vcan/vm.sh"]
 fn canplayer_replays_a_capture_that_pamrig_decodes() {
-    let dir = std::env::temp_dir().join(format!("pamrig-vcan-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("canplayer");
     let log = dir.join("capture.log");
-    let mut s = sim(&[]);
-    let rx = s.lines();
-    wait_line(&rx, "serving nodes", Duration::from_secs(10));
-    let mut dump = Proc::spawn("candump", Command::new("candump").args(["-L", IFACE]));
-    std::thread::sleep(Duration::from_millis(300));
+    let (s, _rx) = serving_sim(&[]);
+    let dump = candump();
     let out = host(&["--can", IFACE, "--duration-s", "1", "--settle-s", "0"])
         .wait(Duration::from_secs(120));
     assert!(
@@ -316,38 +427,20 @@ fn canplayer_replays_a_capture_that_pamrig_decodes() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    std::thread::sleep(Duration::from_millis(300));
-    dump.kill();
-    let mut captured = String::new();
-    dump.child
-        .stdout
-        .take()
-        .unwrap()
-        .read_to_string(&mut captured)
-        .unwrap();
+    let captured = String::from_utf8(dump.wait(Duration::from_secs(30)).stdout).unwrap();
     drop(s);
     let frames = captured.lines().count();
     assert!(frames > 500 * 6, "only {frames} frames captured");
     std::fs::write(&log, &captured).unwrap();
 
     // Play it back while a second candump listens, and decode what it heard.
-    let mut listen = Proc::spawn("candump", Command::new("candump").args(["-L", IFACE]));
-    std::thread::sleep(Duration::from_millis(300));
+    let listen = candump();
     let played = Command::new("canplayer")
         .args(["-I", log.to_str().unwrap()])
         .output()
         .unwrap();
     assert!(played.status.success());
-    std::thread::sleep(Duration::from_millis(300));
-    listen.kill();
-    let mut heard = String::new();
-    listen
-        .child
-        .stdout
-        .take()
-        .unwrap()
-        .read_to_string(&mut heard)
-        .unwrap();
+    let heard = String::from_utf8(listen.wait(Duration::from_secs(30)).stdout).unwrap();
     assert_eq!(heard.lines().count(), frames);
     let mut decode = Command::new(bin("pamrig"))
         .args(["decode", "--json"])

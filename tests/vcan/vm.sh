@@ -45,7 +45,14 @@ cache=${PAMRIG_VM_CACHE:-$repo/target/vcan-vm}
 mkdir -p "$cache"
 
 # Debian's kernel: the package linux-image-amd64 points at the current one.
-kpkg=$(apt-cache depends linux-image-amd64 2>/dev/null | awk '/Depends: linux-image-[0-9]/ {print $2; exit}')
+kernel_package() {
+    apt-cache depends linux-image-amd64 2>/dev/null | awk '/Depends: linux-image-[0-9]/ {print $2; exit}'
+}
+kpkg=$(kernel_package)
+if [[ -z $kpkg ]]; then
+    apt-get update -qq >/dev/null 2>&1 || true
+    kpkg=$(kernel_package)
+fi
 [[ -n $kpkg ]] || { echo "$0: cannot tell which kernel package linux-image-amd64 depends on" >&2; exit 1; }
 kver=${kpkg#linux-image-}
 kroot=$cache/$kver
