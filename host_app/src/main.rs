@@ -88,6 +88,9 @@ struct RunArgs {
     /// lockstep with a simulated rig on the interface.
     #[arg(long, requires = "can")]
     realtime: bool,
+    /// SYNC period, ms (the rig on the other side of --can must use the same).
+    #[arg(long, default_value_t = 2.0, value_name = "MS")]
+    sync_period_ms: f64,
     /// Plant file of the built-in rig.
     #[arg(long, value_name = "FILE")]
     plant: Option<std::path::PathBuf>,
@@ -278,6 +281,12 @@ fn run_experiment(args: RunArgs, mut out: impl Write) -> anyhow::Result<()> {
     if !(args.duration_s.is_finite() && args.duration_s > 0.0) {
         anyhow::bail!("--duration-s must be positive, got {}", args.duration_s);
     }
+    if !(args.sync_period_ms.is_finite() && (0.5..=100.0).contains(&args.sync_period_ms)) {
+        anyhow::bail!(
+            "--sync-period-ms must be in [0.5, 100], got {}",
+            args.sync_period_ms
+        );
+    }
     if !(args.settle_s.is_finite() && args.settle_s >= 0.0) {
         anyhow::bail!("--settle-s must be zero or positive, got {}", args.settle_s);
     }
@@ -287,7 +296,7 @@ fn run_experiment(args: RunArgs, mut out: impl Write) -> anyhow::Result<()> {
         trajectory,
         duration_s: args.duration_s,
         plant,
-        sync_period_s: 0.002,
+        sync_period_s: args.sync_period_ms * 1e-3,
         max_missed: 10,
         trace_every: 0,
         settle_s: args.settle_s,

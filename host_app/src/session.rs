@@ -188,7 +188,8 @@ impl Link for BuiltinRig {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Pacing {
     /// SYNC every period of the wall clock; samples are waited for until
-    /// half a period after their SYNC.
+    /// three quarters of a period after their SYNC (the controller and the
+    /// setpoints take the rest).
     Realtime,
     /// The next SYNC goes out as soon as the samples of the last one are in
     /// (or `timeout` passed): for a simulated rig in lockstep on the other
@@ -282,7 +283,7 @@ impl Link for CanLink {
 
     fn sample_deadline(&self) -> Option<Instant> {
         Some(match self.pacing {
-            Pacing::Realtime => self.last_sync + self.period / 2,
+            Pacing::Realtime => self.last_sync + self.period * 3 / 4,
             Pacing::Lockstep { timeout } => self.last_sync + timeout,
         })
     }

@@ -33,13 +33,40 @@ fn bin(name: &str) -> PathBuf {
     };
     let path = dir.join(name);
     assert!(path.exists(), "{} not built", path.display());
+    warm(&path);
     path
+}
+
+/// Reads a binary once, so that its pages are in the page cache before it
+/// runs: in the VM the tree is a 9p mount, and code paged in from it for the
+/// first time mid-run stalls a real-time process for 100 ms and more.
+fn warm(path: &std::path::Path) {
+    static WARMED: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
+    let mut warmed = WARMED.lock().unwrap();
+    if !warmed.iter().any(|p| p == path) {
+        let _ = std::fs::read(path);
+        warmed.push(path.to_path_buf());
+    }
 }
 
 /// A child process killed when dropped.
 struct Proc {
     child: Child,
     name: &'static str,
+    /// Readers of stdout and stderr, once started.
+    drains: Option<(Drain, Drain)>,
+}
+
+type Drain = std::thread::JoinHandle<Vec<u8>>;
+
+fn drain(pipe: Option<impl Read + Send + 'static>) -> Drain {
+    std::thread::spawn(move || {
+        let mut buf = Vec::new();
+        if let Some(mut p) = pipe {
+            let _ = p.read_to_end(&mut buf);
+        }
+        buf
+    })
 }
 
 impl Proc {
@@ -49,11 +76,32 @@ impl Proc {
             .stderr(Stdio::piped())
             .spawn()
             .unwrap_or_else(|e| panic!("cannot start {name}: {e}"));
-        Self { child, name }
+        Self {
+            child,
+            name,
+            drains: None,
+        }
     }
 
-    /// Waits at most `timeout` for the process to end; its output.
+    /// Reads its output from now on, so that a full pipe never stops it.
+    fn drained(mut self) -> Self {
+        self.drains = Some((
+            drain(self.child.stdout.take()),
+            drain(self.child.stderr.take()),
+        ));
+        self
+    }
+
+    /// Waits at most `timeout` for the process to end; its output, read while
+    /// it runs (a full pipe would stop it).
     fn wait(mut self, timeout: Duration) -> Output {
+        let (stdout, stderr) = match self.drains.take() {
+            Some(d) => d,
+            None => (
+                drain(self.child.stdout.take()),
+                drain(self.child.stderr.take()),
+            ),
+        };
         let start = Instant::now();
         loop {
             if self.child.try_wait().unwrap().is_some() {
@@ -66,20 +114,22 @@ impl Proc {
             );
             std::thread::sleep(Duration::from_millis(20));
         }
-        let mut stdout = Vec::new();
-        let mut stderr = Vec::new();
-        if let Some(mut s) = self.child.stdout.take() {
-            s.read_to_end(&mut stdout).unwrap();
-        }
-        if let Some(mut s) = self.child.stderr.take() {
-            s.read_to_end(&mut stderr).unwrap();
-        }
         let status = self.child.wait().unwrap();
         Output {
             status,
-            stdout,
-            stderr,
+            stdout: stdout.join().unwrap(),
+            stderr: stderr.join().unwrap(),
         }
+    }
+
+    /// Lets what is on the way arrive (0.5 s), sends SIGTERM, waits for the
+    /// exit; the output.
+    fn terminate(self) -> Output {
+        std::thread::sleep(Duration::from_millis(500));
+        let _ = Command::new("kill")
+            .args(["-TERM", &self.child.id().to_string()])
+            .status();
+        self.wait(Duration::from_secs(30))
     }
 
     /// Stdout lines as they come, on a channel.
@@ -142,15 +192,16 @@ fn serving_sim(extra: &[&str]) -> (Proc, mpsc::Receiver<String>) {
     (s, rx)
 }
 
-/// `candump -L vcan0`, listening. It ends by itself 2 s after the last frame,
-/// so its output is flushed (a killed candump loses what it buffered); its
-/// socket buffer is large enough for a lockstep run's bursts.
+/// `candump -L vcan0`, listening, with a socket buffer large enough for a
+/// lockstep run's bursts. Stop it with [`Proc::terminate`]: a killed
+/// candump loses what it buffered.
 fn candump() -> Proc {
     let p = Proc::spawn(
         "candump",
-        Command::new("candump").args(["-L", "-T", "2000", "-r", "16777216", IFACE]),
-    );
-    std::thread::sleep(Duration::from_millis(300));
+        Command::new("candump").args(["-L", "-r", "16777216", IFACE]),
+    )
+    .drained();
+    std::thread::sleep(Duration::from_millis(500));
     p
 }
 
@@ -176,6 +227,13 @@ fn pair(v: &serde_json::Value, key: &str) -> [f64; 2] {
 }
 
 const RUN: [&str; 4] = ["--duration-s", "10", "--settle-s", "1"];
+
+/// SYNC period of the real-time cases (`real_time_*`), ms: 5 ms leaves room
+/// for a loaded machine. They need real timing: under the VM's emulation
+/// (QEMU TCG on two cores) the host process stalls for 100 ms and more now
+/// and then, which trips the nodes' watchdogs, so `.ci/run` skips them there
+/// (`--skip real_time_`) and they run where vcan0 is native.
+const RT_PERIOD_MS: &str = "5";
 
 #[test]
 #[ignore = "needs vcan0: tests/vcan/vm.sh"]
@@ -211,8 +269,15 @@ fn lockstep_over_vcan_matches_the_in_process_run() {
 #[test]
 #[ignore = "needs vcan0: tests/vcan/vm.sh"]
 fn real_time_over_vcan_runs_without_a_fault() {
-    let (_s, _rx) = serving_sim(&["--realtime"]);
-    let mut args = vec!["--can", IFACE, "--realtime", "--json"];
+    let (_s, _rx) = serving_sim(&["--realtime", "--sync-period-ms", RT_PERIOD_MS]);
+    let mut args = vec![
+        "--can",
+        IFACE,
+        "--realtime",
+        "--sync-period-ms",
+        RT_PERIOD_MS,
+        "--json",
+    ];
     args.extend(RUN);
     let out = host(&args).wait(Duration::from_secs(60));
     assert!(
@@ -265,14 +330,16 @@ fn a_storm_of_random_frames_is_survived() {
 
 #[test]
 #[ignore = "needs vcan0: tests/vcan/vm.sh"]
-fn a_killed_sim_is_noticed_and_the_host_exits_with_an_error() {
-    let (mut s, _rx) = serving_sim(&["--realtime"]);
+fn real_time_a_killed_sim_is_noticed_and_the_host_exits_with_an_error() {
+    let (mut s, _rx) = serving_sim(&["--realtime", "--sync-period-ms", RT_PERIOD_MS]);
     let dir = scratch("killed-sim");
     let log = dir.join("run.mcap");
     let mut h = host(&[
         "--can",
         IFACE,
         "--realtime",
+        "--sync-period-ms",
+        RT_PERIOD_MS,
         "--duration-s",
         "30",
         "--log",
@@ -346,7 +413,7 @@ fn the_recording_holds_exactly_what_candump_saw() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let captured = String::from_utf8(dump.wait(Duration::from_secs(30)).stdout).unwrap();
+    let captured = String::from_utf8(dump.terminate().stdout).unwrap();
     drop(s);
     let replayed = Command::new(bin("pamrig"))
         .args(["replay", log.to_str().unwrap()])
@@ -369,32 +436,41 @@ fn the_recording_holds_exactly_what_candump_saw() {
 
     // `pamrig replay --can` puts them back on the bus, and they decode.
     let listen = candump();
-    let sent = Command::new(bin("pamrig"))
-        .args([
+    let sent = Proc::spawn(
+        "pamrig replay",
+        Command::new(bin("pamrig")).args([
             "replay",
             log.to_str().unwrap(),
             "--can",
             IFACE,
             "--speed",
             "4",
-        ])
-        .output()
-        .unwrap();
+        ]),
+    )
+    .wait(Duration::from_secs(120));
     assert!(
         sent.status.success(),
         "{}",
         String::from_utf8_lossy(&sent.stderr)
     );
-    let heard = String::from_utf8(listen.wait(Duration::from_secs(60)).stdout).unwrap();
+    let heard = String::from_utf8(listen.terminate().stdout).unwrap();
     assert_eq!(frames_of(&heard), recorded);
     let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
 #[ignore = "needs vcan0: tests/vcan/vm.sh"]
-fn a_killed_host_trips_every_watchdog() {
-    let (_s, rx) = serving_sim(&["--realtime"]);
-    let mut h = host(&["--can", IFACE, "--realtime", "--duration-s", "30"]);
+fn real_time_a_killed_host_trips_every_watchdog() {
+    let (_s, rx) = serving_sim(&["--realtime", "--sync-period-ms", RT_PERIOD_MS]);
+    let mut h = host(&[
+        "--can",
+        IFACE,
+        "--realtime",
+        "--sync-period-ms",
+        RT_PERIOD_MS,
+        "--duration-s",
+        "30",
+    ]);
     std::thread::sleep(Duration::from_secs(4));
     h.kill();
     let mut tripped = [false; 3];
@@ -427,7 +503,7 @@ fn canplayer_replays_a_capture_that_pamrig_decodes() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let captured = String::from_utf8(dump.wait(Duration::from_secs(30)).stdout).unwrap();
+    let captured = String::from_utf8(dump.terminate().stdout).unwrap();
     drop(s);
     let frames = captured.lines().count();
     assert!(frames > 500 * 6, "only {frames} frames captured");
@@ -435,12 +511,15 @@ fn canplayer_replays_a_capture_that_pamrig_decodes() {
 
     // Play it back while a second candump listens, and decode what it heard.
     let listen = candump();
-    let played = Command::new("canplayer")
-        .args(["-I", log.to_str().unwrap()])
-        .output()
-        .unwrap();
+    // -t: one frame a millisecond rather than the capture's own timing (a
+    // lockstep run's stamps follow the emulated machine's pace).
+    let played = Proc::spawn(
+        "canplayer",
+        Command::new("canplayer").args(["-t", "-g", "1", "-I", log.to_str().unwrap()]),
+    )
+    .wait(Duration::from_secs(120));
     assert!(played.status.success());
-    let heard = String::from_utf8(listen.wait(Duration::from_secs(30)).stdout).unwrap();
+    let heard = String::from_utf8(listen.terminate().stdout).unwrap();
     assert_eq!(heard.lines().count(), frames);
     let mut decode = Command::new(bin("pamrig"))
         .args(["decode", "--json"])
@@ -449,12 +528,15 @@ fn canplayer_replays_a_capture_that_pamrig_decodes() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    {
+    // Fed from a thread: decode's output is read meanwhile, or both would wait.
+    let mut stdin = decode.stdin.take().unwrap();
+    let input = heard.clone();
+    let feeder = std::thread::spawn(move || {
         use std::io::Write;
-        let mut stdin = decode.stdin.take().unwrap();
-        stdin.write_all(heard.as_bytes()).unwrap();
-    }
+        stdin.write_all(input.as_bytes()).unwrap();
+    });
     let decoded = decode.wait_with_output().unwrap();
+    feeder.join().unwrap();
     let text = String::from_utf8_lossy(&decoded.stdout);
     let errors = text.lines().filter(|l| l.starts_with("{\"error\"")).count();
     assert_eq!(text.lines().count(), frames);

@@ -7,8 +7,9 @@
 # command runs directly after vcan0 is created (needs root or CAP_NET_ADMIN).
 # On a kernel built without CAN, it boots a small QEMU guest (TCG) with
 # Debian's kernel, creates vcan0 there, mounts this machine's root read-only
-# over 9p, and runs the command in it, in the current directory, with a
-# private /tmp. The command's output is shown and its exit status returned.
+# over 9p, and runs the command in it, in the current directory, with
+# TMPDIR on a private tmpfs (the rest of the tree is read-only). The
+# command's output is shown and its exit status returned.
 #
 # Needs: qemu-system-x86, busybox-static, cpio (and apt-get download for the
 # kernel package the first time). The kernel and initramfs are cached in
@@ -83,11 +84,11 @@ mount -t proc proc /proc
 mount -t sysfs sys /sys
 mount -t devtmpfs dev /dev
 for m in $modules; do insmod /modules/\$m.ko || echo "vm: insmod \$m failed"; done
-mount -t 9p -o trans=virtio,version=9p2000.L,ro,msize=512000 hostroot /host
+mount -t 9p -o trans=virtio,version=9p2000.L,ro,msize=512000,cache=loose hostroot /host
 mount -t 9p -o trans=virtio,version=9p2000.L,msize=512000 out /out
 for d in proc sys dev; do mount --bind /\$d /host/\$d; done
-mount -t tmpfs -o size=2g tmpfs /host/tmp
-mount -t tmpfs tmpfs /host/run
+mount -t tmpfs -o size=2g tmpfs /host/run
+mkdir -p /host/run/tmp
 ip link add dev vcan0 type vcan && ip link set vcan0 up
 ip link set lo up
 chroot /host /bin/sh /proc/1/root/out/cmd > /out/log 2>&1
@@ -104,7 +105,7 @@ out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT
 {
     echo "cd $(printf '%q' "$PWD") || exit 1"
-    echo "export HOME=/tmp PATH=$(printf '%q' "$PATH")"
+    echo "export TMPDIR=/run/tmp HOME=/run/tmp PATH=$(printf '%q' "$PATH")"
     for v in $(compgen -e | grep -E '^(PAMRIG_|RUST_|CARGO_TARGET_DIR$)' || true); do
         echo "export $v=$(printf '%q' "${!v}")"
     done
