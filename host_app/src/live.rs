@@ -30,7 +30,7 @@ use crate::control::controller::Controller;
 use crate::control::indexes::{IndexAccumulator, Indexes};
 use crate::control::model::NominalModel;
 use crate::control::trajectory::{Reference, Trajectory};
-use crate::record::{RecordHandle, Recorder};
+use crate::record::{LogClock, RecordHandle, Recorder};
 use crate::session::{
     BuiltinRig, CanLink, Direction, FrameTap, Link, NODES, NodeView, Pacing, Session, SessionError,
     SessionState, SessionStats, Supervision,
@@ -261,12 +261,12 @@ impl LiveHandle {
 struct Recording {
     recorder: Recorder,
     handle: RecordHandle,
-    base_ns: u64,
+    clock: LogClock,
 }
 
 impl Recording {
     fn stamp(&self, t_s: f64) -> u64 {
-        self.base_ns.saturating_add((t_s.max(0.0) * 1e9) as u64)
+        self.clock.stamp(t_s)
     }
 }
 
@@ -644,25 +644,16 @@ impl LiveLoop {
                 return;
             }
         };
-        let now_ns = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX));
-        let link_ns = (self.session.time_s().max(0.0) * 1e9) as u64;
         let recording = Recording {
             handle: recorder.handle(),
             recorder,
-            base_ns: now_ns.saturating_sub(link_ns),
+            clock: LogClock::starting_at(self.session.time_s()),
         };
         let handle = recording.handle.clone();
-        let base_ns = recording.base_ns;
+        let clock = recording.clock;
         let iface = self.iface.clone();
         let frames: FrameTap = Box::new(move |dir, t_s, frame| {
-            handle.frame(
-                base_ns.saturating_add((t_s.max(0.0) * 1e9) as u64),
-                dir,
-                &iface,
-                frame,
-            );
+            handle.frame(clock.stamp(t_s), dir, &iface, frame);
         });
         self.recorder = Some(recording);
         self.recording = Some(path);

@@ -12,7 +12,7 @@ use crate::control::controller::Controller;
 use crate::control::indexes::{IndexAccumulator, Indexes};
 use crate::control::model::NominalModel;
 use crate::control::trajectory::{Reference, Trajectory};
-use crate::record::{BusStatus, Estimates, NodeStatus, Nodes, Posture, RecordHandle};
+use crate::record::{BusStatus, Estimates, LogClock, NodeStatus, Nodes, Posture, RecordHandle};
 use crate::session::{
     BuiltinRig, FrameTap, Link, Session, SessionError, SessionState, Supervision,
 };
@@ -184,10 +184,8 @@ pub fn run_on(
         },
     );
     // Recorded times: the wall clock at the start plus the link's clock.
-    let base_ns = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX));
-    let stamp = move |t_s: f64| base_ns.saturating_add((t_s.max(0.0) * 1e9) as u64);
+    let clock = LogClock::starting_at(session.time_s());
+    let stamp = move |t_s: f64| clock.stamp(t_s);
     if let Some(rec) = &record {
         let rec = rec.clone();
         let iface = session.link().iface().to_owned();

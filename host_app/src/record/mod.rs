@@ -470,5 +470,35 @@ impl McapOut {
     }
 }
 
+
+/// Maps a link's clock (s) to recorded log times (ns since the UNIX epoch):
+/// link time `t_now_s` is the wall clock now.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct LogClock {
+    base_ns: u64,
+}
+
+impl LogClock {
+    /// The clock on which link time `t_now_s` is now.
+    pub fn starting_at(t_now_s: f64) -> Self {
+        let now_ns = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX));
+        Self {
+            base_ns: now_ns.saturating_sub(Self::ns(t_now_s)),
+        }
+    }
+
+    /// The log time of link time `t_s`.
+    pub fn stamp(self, t_s: f64) -> u64 {
+        self.base_ns.saturating_add(Self::ns(t_s))
+    }
+
+    fn ns(t_s: f64) -> u64 {
+        // `as` saturates; a negative or NaN time is the clock's start.
+        (t_s.max(0.0) * 1e9) as u64
+    }
+}
+
 #[cfg(test)]
 mod tests;
