@@ -470,7 +470,6 @@ impl McapOut {
     }
 }
 
-
 /// Maps a link's clock (s) to recorded log times (ns since the UNIX epoch):
 /// link time `t_now_s` is the wall clock now.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
