@@ -228,12 +228,11 @@ fn pair(v: &serde_json::Value, key: &str) -> [f64; 2] {
 
 const RUN: [&str; 4] = ["--duration-s", "10", "--settle-s", "1"];
 
-/// SYNC period of the real-time cases (`real_time_*`), ms: 5 ms leaves room
-/// for a loaded machine. They need real timing: under the VM's emulation
-/// (QEMU TCG on two cores) the host process stalls for 100 ms and more now
-/// and then, which trips the nodes' watchdogs, so `.ci/run` skips them there
-/// (`--skip real_time_`) and they run where vcan0 is native.
-const RT_PERIOD_MS: &str = "5";
+/// SYNC period of the real-time cases (`real_time_*`), ms: the host's default
+/// rate, 500 Hz. In the VM they need `vm.sh --counted-clock`: on the host's
+/// wall clock an emulated guest is descheduled for 100 ms and more now and
+/// then, which trips the nodes' watchdogs for reasons that are not pamrig's.
+const RT_PERIOD_MS: &str = "2";
 
 #[test]
 #[ignore = "needs vcan0: tests/vcan/vm.sh"]

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Runs a command where a vcan0 interface exists.
 #
-#   tests/vcan/vm.sh [--direct|--vm] -- COMMAND [ARG...]
+#   tests/vcan/vm.sh [--direct|--vm] [--counted-clock] -- COMMAND [ARG...]
 #
 # On a Linux machine whose kernel has vcan (`modprobe vcan` works), the
 # command runs directly after vcan0 is created (needs root or CAP_NET_ADMIN).
@@ -11,21 +11,31 @@
 # TMPDIR on a private tmpfs (the rest of the tree is read-only). The
 # command's output is shown and its exit status returned.
 #
+# --counted-clock runs the guest on QEMU's instruction-counted clock
+# (`-icount`): the guest's time advances by a fixed step per executed
+# instruction and jumps ahead while the guest idles, so the host's scheduling
+# (TCG threads descheduled for 100 ms and more on a loaded machine) cannot show
+# up as latency inside the guest. That is what the real-time cases need under
+# emulation: their deadlines and watchdogs then run against a clock that only
+# the guest's own work moves. It costs the second vCPU thread.
+#
 # Needs: qemu-system-x86, busybox-static, cpio (and apt-get download for the
 # kernel package the first time). The kernel and initramfs are cached in
 # target/vcan-vm.
 set -euo pipefail
 
 mode=auto
+clock=host
 while [[ $# -gt 0 ]]; do
     case "$1" in
         --direct) mode=direct; shift ;;
         --vm) mode=vm; shift ;;
+        --counted-clock) clock=counted; shift ;;
         --) shift; break ;;
         *) break ;;
     esac
 done
-[[ $# -gt 0 ]] || { echo "usage: $0 [--direct|--vm] -- COMMAND [ARG...]" >&2; exit 2; }
+[[ $# -gt 0 ]] || { echo "usage: $0 [--direct|--vm] [--counted-clock] -- COMMAND [ARG...]" >&2; exit 2; }
 
 has_vcan() {
     ip link show vcan0 >/dev/null 2>&1 && return 0
@@ -112,12 +122,21 @@ trap 'rm -rf "$out"' EXIT
     printf '%q ' "$@"; echo
 } > "$out/cmd"
 
-qemu-system-x86_64 -machine q35 -accel tcg,thread=multi -cpu max -smp 2 -m 2048 \
+if [[ $clock == counted ]]; then
+    # 2^0 ns per instruction: the guest runs as a 1 GHz machine.
+    # One vCPU: a second one never comes up under -icount.
+    accel=(-accel tcg,thread=single -icount shift=0,align=off,sleep=off -smp 1)
+else
+    accel=(-accel tcg,thread=multi -smp 2)
+fi
+# A guest that hangs must not hang CI: at most PAMRIG_VM_TIMEOUT_S on the wall clock.
+timeout "${PAMRIG_VM_TIMEOUT_S:-1800}" qemu-system-x86_64 -machine q35 "${accel[@]}" -cpu max -m 2048 \
     -kernel "$kroot/boot/vmlinuz-$kver" -initrd "$initrd" \
     -append "console=ttyS0 quiet loglevel=3 panic=-1 tsc=reliable clocksource=tsc" \
     -nographic -no-reboot -monitor none -serial file:"$out/console" \
     -virtfs local,path=/,mount_tag=hostroot,security_model=passthrough,readonly=on,multidevs=remap \
-    -virtfs local,path="$out",mount_tag=out,security_model=passthrough </dev/null >/dev/null
+    -virtfs local,path="$out",mount_tag=out,security_model=passthrough </dev/null >/dev/null ||
+    echo "vm: qemu exited with status $? (124: the guest ran past PAMRIG_VM_TIMEOUT_S)" >&2
 cat "$out/log" 2>/dev/null || true
 if [[ ! -f $out/rc ]]; then
     echo "vm: the guest did not finish; its console:" >&2
