@@ -286,10 +286,28 @@ fn real_time_over_vcan_runs_without_a_fault() {
     );
     let v = json(&out);
     assert_eq!(v["faults"].as_array().unwrap().len(), 0, "{v}");
+    assert_eq!(v["missed_samples"].as_u64(), Some(0), "{v}");
     // The acceptance levels of the in-process suite (host_app/tests/acceptance.rs).
     let l2 = pair(&v, "l2_e_deg");
     assert!(l2[0] <= 0.15 && l2[1] <= 0.15, "{v}");
     assert!(v["max_pressure_pa"].as_f64().unwrap() <= 600e3, "{v}");
+    // And close to the lockstep run of the same configuration in one process:
+    // real time moves when each sample is taken within its period, not the loop.
+    let mut args = vec!["--sync-period-ms", RT_PERIOD_MS, "--json"];
+    args.extend(RUN);
+    let in_process = json(&host(&args).wait(Duration::from_secs(300)));
+    eprintln!("real time over vcan: {v}\nin process: {in_process}");
+    for key in ["l2_e_deg", "e_m_deg"] {
+        let (x, y) = (pair(&v, key), pair(&in_process, key));
+        for k in 0..2 {
+            assert!(
+                x[k] <= 1.25 * y[k],
+                "{key}[{k}]: {} in real time over vcan, {} in process",
+                x[k],
+                y[k]
+            );
+        }
+    }
 }
 
 #[test]
