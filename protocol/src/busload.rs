@@ -63,17 +63,19 @@ pub fn classic_frame_bits(id: Id, data: &[u8]) -> u32 {
     let data = data.get(..8).unwrap_or(data);
     let n = data.len() as u32;
     let header = classic_header(id, n);
-    let payload = data
-        .iter()
-        .flat_map(|&byte| (0..8).rev().map(move |i| (byte >> i) & 1 == 1));
-    let unstuffed = header.iter().chain(payload);
-    let crc = Field {
-        value: u64::from(crc15(unstuffed.clone())),
-        len: 15,
-    };
-    let mut stuffer = Stuffer::START;
-    let stuff = count_stuff(&mut stuffer, unstuffed.chain(crc.iter()));
-    header.len + 8 * n + crc.len + stuff + TRAILER_BITS
+    // Every frame on the simulated bus passes here: the CRC takes the payload
+    // a byte at a time, and the stuffing goes run by run, not bit by bit.
+    let crc = data.iter().fold(
+        crc15_word(u128::from(header.value), header.len),
+        |crc, &byte| ((crc << 8) & 0x7FFF) ^ CRC15_TABLE[usize::from(((crc >> 7) as u8) ^ byte)],
+    );
+    // Header, payload and CRC in one word, the first bit on the wire the most
+    // significant: at most 39 + 64 + 15 = 118 bits.
+    let word = data.iter().fold(u128::from(header.value), |word, &byte| {
+        (word << 8) | u128::from(byte)
+    });
+    let len = header.len + 8 * n + 15;
+    len + stuff_bits((word << 15) | u128::from(crc), len) + TRAILER_BITS
 }
 
 /// Longest classic CAN data frame, in bits, that identifier `id` can send
@@ -223,20 +225,79 @@ fn fd_length(len: usize) -> (u32, u8) {
 }
 
 /// CAN CRC-15 (initial value 0) of an unstuffed bit sequence.
-fn crc15(bits: impl IntoIterator<Item = bool>) -> u16 {
-    bits.into_iter().fold(0, |crc: u16, bit| {
-        let feedback = bit != (crc & 0x4000 != 0);
-        let shifted = (crc << 1) & 0x7FFF;
-        if feedback {
-            shifted ^ CRC15_POLY
-        } else {
-            shifted
-        }
-    })
+/// CRC-15 of the `len` low bits of `bits`, most significant first.
+fn crc15_word(bits: u128, len: u32) -> u16 {
+    (0..len)
+        .rev()
+        .fold(0, |crc: u16, i| crc15_bit(crc, (bits >> i) & 1 == 1))
 }
 
-/// The stuffing rule's state: the last bit on the wire and the number of equal
-/// bits ending with it (a stuff bit counts, and starts a new run).
+/// One bit into the CRC-15 register.
+const fn crc15_bit(crc: u16, bit: bool) -> u16 {
+    let feedback = bit != (crc & 0x4000 != 0);
+    let shifted = (crc << 1) & 0x7FFF;
+    if feedback {
+        shifted ^ CRC15_POLY
+    } else {
+        shifted
+    }
+}
+
+/// The register after eight zero bits from `i << 7`: one byte of CRC-15 at a time.
+const CRC15_TABLE: [u16; 256] = {
+    let mut table = [0; 256];
+    let mut i = 0;
+    while i < 256 {
+        let mut crc = (i as u16) << 7;
+        let mut k = 0;
+        while k < 8 {
+            crc = crc15_bit(crc, false);
+            k += 1;
+        }
+        table[i] = crc;
+        i += 1;
+    }
+    table
+};
+
+/// Stuff bits of the `len` low bits of `word` (sent most significant first),
+/// from [`Stuffer::START`], a run of equal bits at a time: in a run of `l`
+/// bits that continues a count of `c`, the first stuff bit comes after `5 − c`
+/// bits and then one after every 5 more, since each stuff bit starts a run of
+/// the other value.
+fn stuff_bits(word: u128, len: u32) -> u32 {
+    let mut bits = word.checked_shl(128 - len).unwrap_or(0);
+    let mut remaining = len;
+    let Stuffer { mut last, run } = Stuffer::START;
+    let mut run = u32::from(run);
+    let mut stuff = 0;
+    while remaining > 0 {
+        let value = bits >> 127 == 1;
+        let same = if value {
+            (!bits).leading_zeros()
+        } else {
+            bits.leading_zeros()
+        };
+        let l = same.min(remaining);
+        let count = if value == last { run } else { 0 };
+        let first = 5 - count;
+        if l >= first {
+            stuff += 1 + (l - first) / 5;
+            let rest = (l - first) % 5;
+            (last, run) = if rest == 0 {
+                (!value, 1)
+            } else {
+                (value, rest)
+            };
+        } else {
+            (last, run) = (value, count + l);
+        }
+        bits = bits.checked_shl(l).unwrap_or(0);
+        remaining -= l;
+    }
+    stuff
+}
+
 #[derive(Clone, Copy)]
 struct Stuffer {
     last: bool,
@@ -561,9 +622,16 @@ mod tests {
         }
         let message = &bits[..len];
         assert_eq!(crc15_long_division(message), 0x059E);
-        assert_eq!(crc15(message.iter().copied()), 0x059E);
-        assert_eq!(crc15([true]), CRC15_POLY);
-        assert_eq!(crc15([false; 40]), 0);
+        let word = b"123456789"
+            .iter()
+            .fold(0u128, |w, &byte| (w << 8) | u128::from(byte));
+        assert_eq!(crc15_word(word, 72), 0x059E);
+        let bytewise = b"123456789".iter().fold(0u16, |crc, &byte| {
+            ((crc << 8) & 0x7FFF) ^ CRC15_TABLE[usize::from(((crc >> 7) as u8) ^ byte)]
+        });
+        assert_eq!(bytewise, 0x059E);
+        assert_eq!(crc15_word(1, 1), CRC15_POLY);
+        assert_eq!(crc15_word(0, 40), 0);
     }
 
     #[test]

@@ -1,13 +1,16 @@
-//! Plant speed: one RK4 step, and 100 ms of simulated time, in both valve modes.
+//! Plant speed: one step, and 100 ms of simulated time, for each method at
+//! its step in the shipped plant files and at RK4's old 50 µs, in both valve modes.
 
 #![allow(missing_docs, clippy::unwrap_used)]
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use pamrig_sim::params::ValveMode;
+use pamrig_sim::params::{Method, ValveMode};
 use pamrig_sim::{Plant, PlantFile, ValveCommand};
 
-fn plant(mode: ValveMode) -> Plant {
+fn plant(method: Method, step_s: f64, mode: ValveMode) -> Plant {
     let mut file = PlantFile::default_plant().unwrap();
+    file.truth.integration.method = method;
+    file.truth.integration.step_s = step_s;
     file.truth.integration.valve_mode = mode;
     let mut plant = Plant::new(&file);
     for (i, duty) in [0.3, -0.2, 0.1].into_iter().enumerate() {
@@ -17,16 +20,23 @@ fn plant(mode: ValveMode) -> Plant {
 }
 
 fn bench(c: &mut Criterion) {
-    for (name, mode) in [("pwm", ValveMode::Pwm), ("averaged", ValveMode::Averaged)] {
-        let mut p = plant(mode);
-        c.bench_function(&format!("plant_step/{name}"), |b| b.iter(|| p.step()));
-        let mut p = plant(mode);
-        c.bench_function(&format!("plant_100ms/{name}"), |b| {
-            b.iter(|| {
-                p.advance(0.1);
-                std::hint::black_box(p.state().theta_rad)
-            })
-        });
+    let methods = [
+        ("rk4_50us", Method::Rk4, 5e-5),
+        ("ros2_100us", Method::Ros2, 1e-4),
+    ];
+    for (method_name, method, step_s) in methods {
+        for (mode_name, mode) in [("pwm", ValveMode::Pwm), ("averaged", ValveMode::Averaged)] {
+            let name = format!("{method_name}/{mode_name}");
+            let mut p = plant(method, step_s, mode);
+            c.bench_function(&format!("plant_step/{name}"), |b| b.iter(|| p.step()));
+            let mut p = plant(method, step_s, mode);
+            c.bench_function(&format!("plant_100ms/{name}"), |b| {
+                b.iter(|| {
+                    p.advance(0.1);
+                    std::hint::black_box(p.state().theta_rad)
+                })
+            });
+        }
     }
 }
 

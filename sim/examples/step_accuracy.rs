@@ -1,24 +1,25 @@
-//! How the plant's accuracy depends on the RK4 step: `cargo run --release -p pamrig-sim --example step_accuracy`.
+//! How the plant's accuracy depends on the method and step: `cargo run --release -p pamrig-sim --example step_accuracy`.
 //!
-//! Two scenarios against a 10 µs reference: muscles driven by slow duty
+//! Two scenarios against a 10 µs RK4 reference: muscles driven by slow duty
 //! sines (averaged valves), and a platform left to settle at 0.45 MPa, where
-//! the stiff friction decides whether RK4 is stable.
+//! the stiff friction decides whether an explicit method is stable.
 
 #![allow(clippy::unwrap_used, clippy::print_stdout)]
 
-use pamrig_sim::params::ValveMode;
+use pamrig_sim::params::{Method, ValveMode};
 use pamrig_sim::{Plant, PlantFile, ValveCommand};
 
-fn file(step_s: f64) -> PlantFile {
+fn file(method: Method, step_s: f64) -> PlantFile {
     let mut f = PlantFile::default_plant().unwrap();
+    f.truth.integration.method = method;
     f.truth.integration.step_s = step_s;
     f.truth.integration.valve_mode = ValveMode::Averaged;
     f
 }
 
 /// Posture every 2 ms for 4 s under duty sines.
-fn driven(step_s: f64) -> Vec<[f64; 2]> {
-    let mut f = file(step_s);
+fn driven(method: Method, step_s: f64) -> Vec<[f64; 2]> {
+    let mut f = file(method, step_s);
     f.truth.initial.pressure_pa_gauge = 300_000.0;
     let mut p = Plant::new(&f);
     (0..2000)
@@ -36,8 +37,8 @@ fn driven(step_s: f64) -> Vec<[f64; 2]> {
 }
 
 /// Largest contraction rate over 0.1 s after 1 s of settling at 0.45 MPa.
-fn settling_rate(step_s: f64) -> f64 {
-    let mut f = file(step_s);
+fn settling_rate(method: Method, step_s: f64) -> f64 {
+    let mut f = file(method, step_s);
     f.truth.disturbance.band_rms_n_m = [0.0; 2];
     f.truth.initial.theta_deg = [2.0, -1.0];
     f.truth.initial.pressure_pa_gauge = 450_000.0;
@@ -52,24 +53,26 @@ fn settling_rate(step_s: f64) -> f64 {
 }
 
 fn main() {
-    let reference = driven(1e-5);
-    let reference_rate = settling_rate(1e-5);
+    let reference = driven(Method::Rk4, 1e-5);
+    let reference_rate = settling_rate(Method::Rk4, 1e-5);
     println!(
-        "| step | driven: max posture error, deg | settling: max |ẋ|, mm/s (10 µs: {:.3}) |",
+        "| method | step | driven: max posture error, deg | settling: max |ẋ|, mm/s (10 µs: {:.3}) |",
         reference_rate * 1e3
     );
-    println!("|---|---|---|");
-    for step_s in [1e-4, 5e-5, 2.5e-5] {
-        let err = driven(step_s)
-            .iter()
-            .zip(&reference)
-            .map(|(a, b)| (a[0] - b[0]).abs().max((a[1] - b[1]).abs()))
-            .fold(0.0, f64::max);
-        println!(
-            "| {} µs | {:.5} | {:.3} |",
-            step_s * 1e6,
-            err.to_degrees(),
-            settling_rate(step_s) * 1e3
-        );
+    println!("|---|---|---|---|");
+    for (method, name) in [(Method::Rk4, "RK4"), (Method::Ros2, "ROS2")] {
+        for step_s in [4e-4, 2e-4, 1e-4, 5e-5, 2.5e-5] {
+            let err = driven(method, step_s)
+                .iter()
+                .zip(&reference)
+                .map(|(a, b)| (a[0] - b[0]).abs().max((a[1] - b[1]).abs()))
+                .fold(0.0, f64::max);
+            println!(
+                "| {name} | {} µs | {:.5} | {:.3} |",
+                step_s * 1e6,
+                err.to_degrees(),
+                settling_rate(method, step_s) * 1e3
+            );
+        }
     }
 }

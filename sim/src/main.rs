@@ -59,9 +59,10 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     let t = &file.truth;
     writeln!(
         out,
-        "{name}: ok (seed {}, {} scheduled faults, RK4 step {} µs, {:?} valves, supply {} kPa)",
+        "{name}: ok (seed {}, {} scheduled faults, {:?} step {} µs, {:?} valves, supply {} kPa)",
         file.seed,
         file.faults.len(),
+        t.integration.method,
         t.integration.step_s * 1e6,
         t.integration.valve_mode,
         t.air.supply_pa_gauge * 1e-3

@@ -262,12 +262,28 @@ pub enum ValveMode {
     Averaged,
 }
 
+/// The fixed-step integration method of the truth plant.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    /// Classical fourth-order Runge–Kutta, four state derivatives a step.
+    #[default]
+    Rk4,
+    /// Second-order Rosenbrock W-method (ROS2) with the friction's damping
+    /// as its Jacobian: two state derivatives a step, and stable where the
+    /// friction is stiff.
+    Ros2,
+}
+
 /// Integrator settings.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Integration {
-    /// Fixed RK4 step, s (default 1e-4).
+    /// Fixed step, s.
     pub step_s: f64,
+    /// Integration method (default `"rk4"`).
+    #[serde(default)]
+    pub method: Method,
     /// Valve simulation.
     pub valve_mode: ValveMode,
 }

@@ -1,9 +1,20 @@
 //! The truth plant: platform, three muscles with their chambers and valves, sensors and disturbances.
 //!
 //! State: posture θ and rate θ̇, each chamber's absolute pressure and air
-//! mass. One [`Plant::step`] advances a fixed RK4 step (default 0.1 ms);
-//! valve openings, the supply pressure and transducer faults hold over a
-//! step, the disturbance torque is evaluated inside it.
+//! mass. One [`Plant::step`] advances one fixed step of the plant file's
+//! method: ROS2 at 0.1 ms in the shipped files, or RK4. Valve openings, the
+//! supply pressure, the disturbance torque and transducer faults hold over a
+//! step.
+//!
+//! Why ROS2: near zero contraction rate the friction's slope is about 10⁵
+//! N·s/m per muscle, which puts an eigenvalue of the platform's velocity near
+//! −5·10⁴ /s. An explicit method is stable only below about 2.8/5·10⁴ s
+//! (RK4 at 0.1 ms chatters on a platform at rest at high pressure). The
+//! linearly implicit ROS2 takes that damping into its matrix and stays
+//! stable at any step; the step is then set by accuracy and by the valves'
+//! switching edges, which land on the step grid (0.1 ms is 0.5 % of the
+//! 20 ms PWM period). `cargo run --release -p pamrig-sim --example
+//! step_accuracy` compares the methods and steps against RK4 at 10 µs.
 //!
 //! Equations, per muscle i and for the platform:
 //! - `ẋ = J(θ) θ̇`, tension `F_i = max(0, g_i (A p + F_r) + ΔA p + ΔF_r − F_f(ẋ, p))`;
@@ -11,14 +22,14 @@
 //!   mechanical stop beyond the tilt limit);
 //! - `ṁ_i = q_fill − q_exhaust` (ISO 6358), `ṗ_i = n/V (R T ṁ_i − p_i V'(x) ẋ_i)`.
 
-use nalgebra::{SVector, Vector2, Vector3};
+use nalgebra::{Matrix2, Matrix3, SVector, Vector2, Vector3};
 
 use crate::disturbance::DisturbanceTorque;
 use crate::dynamics::RigidBody;
 use crate::faults::FaultSchedule;
 use crate::kinematics::{AngleTrig, Kinematics};
 use crate::muscle::MuscleModel;
-use crate::params::{Air, PlantFile, ValveMode};
+use crate::params::{Air, Method, PlantFile, ValveMode};
 use crate::sensors::{Reading, Transducers};
 use crate::valve::{Iso6358, SwitchingValve};
 
@@ -121,6 +132,7 @@ pub struct Plant {
     transducers: Transducers,
     faults: FaultSchedule,
     step_s: f64,
+    method: Method,
     steps: u64,
     state: State,
     locked: bool,
@@ -181,6 +193,7 @@ impl Plant {
             transducers: Transducers::new(&t.sensors, file.seed ^ 0x5E45_0000),
             faults: FaultSchedule::new(file.faults.clone()),
             step_s: t.integration.step_s,
+            method: t.integration.method,
             steps: 0,
             state,
             locked: false,
@@ -334,19 +347,50 @@ impl Plant {
 
     /// State derivative and the outputs computed on the way.
     fn derivative(&self, s: &State, u: &StepInputs) -> (State, Outputs) {
+        self.derivative_with(s, u, None)
+    }
+
+    /// [`Plant::derivative`], and with `damping` the friction's share of
+    /// ∂θ̈/∂θ̇, `−M⁻¹ Jᵀ diag(∂F_f/∂ẋ) J` (muscles in tension only): the
+    /// stiff part of the dynamics, which the ROS2 step treats implicitly.
+    fn derivative_with(
+        &self,
+        s: &State,
+        u: &StepInputs,
+        damping: Option<&mut Matrix2<f64>>,
+    ) -> (State, Outputs) {
         let trig = AngleTrig::new(&s.theta_rad);
         let (x, j) = self.kinematics.contractions_and_jacobian_trig(&trig);
         let x_dot = j * s.theta_dot_rad_s;
         let atm = self.air.atmosphere_pa;
         let mut tension = Vector3::zeros();
+        let mut slope = Vector3::zeros();
         let mut mass_flow = Vector3::zeros();
         let mut p_dot = Vector3::zeros();
         for i in 0..3 {
             let m = &self.muscles[i];
             let p = s.pressure_pa[i];
-            tension[i] = m.tension_n(x[i], x_dot[i], p - atm);
-            let q_fill = u.fill[i] * self.flow[i].mass_flow(u.supply_pa, p, self.air.temperature_k);
-            let q_exhaust = u.exhaust[i] * self.flow[i].mass_flow(p, atm, self.air.temperature_k);
+            if damping.is_some() {
+                let (friction, friction_slope) = m.friction_and_slope(x_dot[i], p - atm);
+                let t = m.static_force_n(x[i], p - atm) - friction;
+                if t > 0.0 {
+                    tension[i] = t;
+                    slope[i] = friction_slope;
+                }
+            } else {
+                tension[i] = m.tension_n(x[i], x_dot[i], p - atm);
+            }
+            // A closed valve passes nothing: skip its flow (two square roots).
+            let q_fill = if u.fill[i] == 0.0 {
+                0.0
+            } else {
+                u.fill[i] * self.flow[i].mass_flow(u.supply_pa, p, self.air.temperature_k)
+            };
+            let q_exhaust = if u.exhaust[i] == 0.0 {
+                0.0
+            } else {
+                u.exhaust[i] * self.flow[i].mass_flow(p, atm, self.air.temperature_k)
+            };
             mass_flow[i] = q_fill - q_exhaust;
             let v_dot = m.volume_slope_m2(x[i]) * x_dot[i];
             p_dot[i] = self.air.polytropic_index / m.volume_m3(x[i])
@@ -362,10 +406,14 @@ impl Plant {
                     + self.stop_torque(&s.theta_rad, theta_dot);
             // M is symmetric positive definite for any θ (det = Ixx·(Iyy cos²θx
             // + Izz sin²θx) > 0 for principal moments), so the inverse exists.
-            terms
+            let inverse = terms
                 .mass_matrix
                 .try_inverse()
-                .map_or(Vector2::zeros(), |inv| inv * torque)
+                .unwrap_or_else(Matrix2::zeros);
+            if let Some(d) = damping {
+                *d = -(inverse * j.transpose() * Matrix3::from_diagonal(&slope) * j);
+            }
+            inverse * torque
         };
         let derivative = State {
             theta_rad: *theta_dot,
@@ -409,7 +457,7 @@ impl Plant {
         self.disturbance_cache.1
     }
 
-    /// Advances one fixed RK4 step.
+    /// Advances one fixed step of the plant file's method.
     pub fn step(&mut self) {
         let t = self.time_s();
         let (fill, exhaust) = self.openings(t);
@@ -421,14 +469,50 @@ impl Plant {
         };
         let h = self.step_s;
         let y = self.state.to_vector();
-        let f = |y: &Vector10| self.derivative(&State::from_vector(y), &u).0.to_vector();
-        let k1 = f(&y);
-        let k2 = f(&(y + k1 * (0.5 * h)));
-        let k3 = f(&(y + k2 * (0.5 * h)));
-        let k4 = f(&(y + k3 * h));
-        let next = y + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0);
+        let next = match self.method {
+            Method::Rk4 => {
+                let f = |y: &Vector10| self.derivative(&State::from_vector(y), &u).0.to_vector();
+                let k1 = f(&y);
+                let k2 = f(&(y + k1 * (0.5 * h)));
+                let k3 = f(&(y + k2 * (0.5 * h)));
+                let k4 = f(&(y + k3 * h));
+                y + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0)
+            }
+            Method::Ros2 => self.ros2(&y, &u, h),
+        };
         self.state = State::from_vector(&next);
         self.steps += 1;
+    }
+
+    /// One ROS2 step (Verwer, Spee, Blom, Hundsdorfer 1999), γ = 1 + 1/√2:
+    /// `W k1 = f(y)`, `W k2 = f(y + h k1) − 2 k1`, `y⁺ = y + h (3 k1 + k2)/2`,
+    /// with `W = I − γ h A`. A W-method keeps its order for any A; here A is
+    /// the friction's damping of θ̇ (the only block where the plant is stiff),
+    /// so W is the identity but for a 2×2 block on θ̇.
+    fn ros2(&self, y: &Vector10, u: &StepInputs, h: f64) -> Vector10 {
+        const GAMMA: f64 = 1.0 + std::f64::consts::FRAC_1_SQRT_2;
+        let mut a = Matrix2::zeros();
+        let f0 = self
+            .derivative_with(&State::from_vector(y), u, Some(&mut a))
+            .0
+            .to_vector();
+        // I − γhA is invertible for the damping's A (its eigenvalues are ≤ 0);
+        // if rounding ever made it singular, the step falls back to explicit.
+        let w_inv = (Matrix2::identity() - a * (GAMMA * h))
+            .try_inverse()
+            .unwrap_or_else(Matrix2::identity);
+        let solve = |mut v: Vector10| {
+            let rate: Vector2<f64> = w_inv * v.fixed_rows::<2>(2);
+            v.fixed_rows_mut::<2>(2).copy_from(&rate);
+            v
+        };
+        let k1 = solve(f0);
+        let f1 = self
+            .derivative(&State::from_vector(&(y + k1 * h)), u)
+            .0
+            .to_vector();
+        let k2 = solve(f1 - k1 * 2.0);
+        y + (k1 * 3.0 + k2) * (0.5 * h)
     }
 
     /// Advances by `duration_s`, rounded to whole steps.

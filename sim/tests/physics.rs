@@ -4,7 +4,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use nalgebra::{Vector2, Vector3};
-use pamrig_sim::params::{Disturbance, PlantFile, Sensors};
+use pamrig_sim::params::{Disturbance, Method, PlantFile, Sensors};
 use pamrig_sim::valve::{RHO_ANR_KG_M3, T_ANR_K};
 use pamrig_sim::{Plant, ValveCommand};
 use rand_chacha::ChaCha8Rng;
@@ -18,9 +18,13 @@ fn uniform(rng: &mut ChaCha8Rng, lo: f64, hi: f64) -> f64 {
     lo + (hi - lo) * ((rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64)
 }
 
-/// The default truth without disturbance, noise or friction.
+/// The default truth without disturbance, noise or friction, integrated by
+/// RK4 at 50 µs: these tests check the equations' own conservation laws, to
+/// the fourth-order method's accuracy (ROS2 has its own tests below).
 fn ideal_file() -> PlantFile {
     let mut f = default_file();
+    f.truth.integration.method = Method::Rk4;
+    f.truth.integration.step_s = 5e-5;
     f.truth.disturbance = Disturbance {
         constant_n_m: [0.0; 2],
         band_rms_n_m: [0.0; 2],
@@ -140,6 +144,71 @@ fn energy_is_conserved_without_friction_with_valves_closed() {
         worst < 1e-6 * peak_kinetic.max(1.0) + 1e-7,
         "energy drift {worst} J, peak T {peak_kinetic} J"
     );
+}
+
+/// Largest energy drift over 2 s of a frictionless swing, and the peak
+/// kinetic energy, with `method` at `step_s`.
+fn energy_drift(method: Method, step_s: f64) -> (f64, f64) {
+    let mut file = ideal_file();
+    file.truth.integration.method = method;
+    file.truth.integration.step_s = step_s;
+    let mut plant = Plant::new(&file);
+    tilted(&mut plant, [3.0, -2.0], 2.5e5);
+    let meter = EnergyMeter::new(&plant);
+    let e0 = meter.energy(&plant);
+    let (mut worst, mut peak): (f64, f64) = (0.0, 0.0);
+    for _ in 0..200 {
+        plant.advance(0.01);
+        let s = plant.state();
+        peak = peak.max(
+            plant
+                .body()
+                .kinetic_energy(&s.theta_rad, &s.theta_dot_rad_s),
+        );
+        worst = worst.max((meter.energy(&plant) - e0).abs());
+    }
+    (worst, peak)
+}
+
+#[test]
+fn ros2_conserves_energy_to_second_order() {
+    let (coarse, peak) = energy_drift(Method::Ros2, 2e-4);
+    let (fine, _) = energy_drift(Method::Ros2, 1e-4);
+    eprintln!("ROS2 energy drift: {coarse:e} J at 200 µs, {fine:e} J at 100 µs, peak T {peak} J");
+    assert!(peak > 0.1, "the platform should swing (peak T = {peak} J)");
+    // Without friction A = 0 and ROS2 is Heun's method, whose energy error on
+    // an oscillation is O(h³) over a fixed time: halving the step divides the
+    // drift by about 8 (at least 4 for any second-order method).
+    let ratio = coarse / fine;
+    assert!((3.5..9.0).contains(&ratio), "drift ratio {ratio}");
+    assert!(fine < 2e-4 * peak, "drift {fine} J at the shipped step");
+}
+
+#[test]
+fn ros2_keeps_air_mass_and_the_polytrope_with_friction() {
+    let mut file = ideal_file();
+    file.truth.friction = default_file().truth.friction;
+    file.truth.integration = default_file().truth.integration;
+    assert_eq!(file.truth.integration.method, Method::Ros2);
+    let mut plant = Plant::new(&file);
+    tilted(&mut plant, [4.0, 3.0], 2.0e5);
+    let m0 = plant.state().air_mass_kg;
+    let n = plant.air().polytropic_index;
+    let pv_n = |plant: &Plant| {
+        let x = plant.kinematics().contractions(&plant.state().theta_rad);
+        Vector3::from_fn(|i, _| {
+            plant.state().pressure_pa[i] * plant.muscles()[i].volume_m3(x[i]).powf(n)
+        })
+    };
+    let k0 = pv_n(&plant);
+    plant.advance(1.0);
+    assert_eq!(plant.state().air_mass_kg, m0);
+    let k1 = pv_n(&plant);
+    for i in 0..3 {
+        let drift = ((k1[i] - k0[i]) / k0[i]).abs();
+        eprintln!("ROS2 p V^n drift of muscle {i}: {drift:e}");
+        assert!(drift < 1e-6, "p V^n of muscle {i} changed by {drift:e}");
+    }
 }
 
 #[test]

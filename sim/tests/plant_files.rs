@@ -7,7 +7,7 @@ use std::path::PathBuf;
 
 use pamrig_sim::bus::{BusConfig, VirtualBus};
 use pamrig_sim::faults::FaultSpec;
-use pamrig_sim::params::{DEFAULT_PLANT_TOML, ValveMode};
+use pamrig_sim::params::{DEFAULT_PLANT_TOML, Method, ValveMode};
 use pamrig_sim::{Plant, PlantFile, PlantFileError, ValveCommand};
 use socketcan::{CanAnyFrame, CanDataFrame, EmbeddedFrame, StandardId};
 
@@ -90,7 +90,7 @@ fn a_value_out_of_its_physical_range_is_refused_by_key() {
             "nominal.valve.critical_ratio",
         ),
         (
-            "step_s = 5.0e-5",
+            "step_s = 1.0e-4",
             "step_s = 0.0",
             "truth.integration.step_s",
         ),
@@ -121,6 +121,9 @@ fn a_value_out_of_its_physical_range_is_refused_by_key() {
     assert!(refusal(&fault).contains("faults[0].probability"));
     let unknown_kind = format!("{DEFAULT_PLANT_TOML}\n[[faults]]\nkind = \"gremlins\"\n");
     assert!(refusal(&unknown_kind).contains("gremlins"));
+    let unknown_method = DEFAULT_PLANT_TOML.replacen("method = \"ros2\"", "method = \"euler\"", 1);
+    let e = refusal(&unknown_method);
+    assert!(e.contains("euler") && e.contains("rk4"), "{e}");
     assert!(matches!(
         PlantFile::load(&plants_dir().join("no-such.toml")),
         Err(PlantFileError::Io { .. })
@@ -159,8 +162,8 @@ fn the_default_truth_is_not_the_nominal_model() {
     assert!(t.disturbance.band_rms_n_m.iter().all(|d| *d > 0.0));
     assert!(t.sensors.length_noise_m > 0.0 && t.sensors.pressure_noise_pa > 0.0);
     assert!(t.sensors.length_quantum_m > 0.0 && t.sensors.pressure_quantum_pa > 0.0);
-    assert!(t.integration.step_s <= 1e-4);
-    assert_eq!(t.integration.step_s, 5e-5);
+    assert_eq!(t.integration.method, Method::Ros2);
+    assert_eq!(t.integration.step_s, 1e-4);
 }
 
 #[test]
