@@ -60,7 +60,7 @@ fn below(what: &str, got: [f64; 2], bound: [f64; 2]) {
 
 /// 3°/5°, 15 s, 60 s. The paper's DIARC: L2[e] ≤ (0.0514, 0.0842), e_M ≤ (0.1406, 0.2477),
 /// e_F ≤ (0.1133, 0.2215), c_u ≤ 0.1 — not met here; this holds the measured level
-/// (default plant: L2 (0.058, 0.114), e_M (0.257, 0.570), e_F (0.183, 0.399), c_u ≤ 0.32) with
+/// (default plant: L2 (0.058, 0.114), e_M (0.242, 0.547), e_F (0.183, 0.399), c_u ≤ 0.33) with
 /// a margin, and that DIARC beats DARC on every error index, as in the paper.
 #[test]
 fn sine_15_s_diarc_beats_darc_on_every_plant() {
@@ -171,7 +171,7 @@ fn the_error_returns_to_its_band_after_dither() {
 }
 
 /// Smooth step to (3°, 5°): the paper's steady-state |e| ≤ 0.011° (the sensors' resolution) is
-/// not met; measured (0.034, 0.024)° on the default plant, up to 0.073° on variant A. This holds
+/// not met; measured (0.034, 0.024)° on the default plant, up to 0.077° on variant A. This holds
 /// the measured level.
 #[test]
 fn a_smooth_step_settles() {
@@ -189,7 +189,7 @@ fn a_smooth_step_settles() {
 }
 
 /// The Sec. V-D time-varying sine: the paper's e_M ≤ (0.42, 0.39) is met about θx and not
-/// about θy (default plant: (0.41, 0.57), variant A (0.64, 0.69)); this holds the measured level.
+/// about θy (default plant: (0.40, 0.57), variant A (0.65, 0.69)); this holds the measured level.
 #[test]
 fn the_varying_sine_is_followed() {
     for name in PLANTS {
@@ -204,7 +204,7 @@ fn the_varying_sine_is_followed() {
 }
 
 /// 5 s period with MHE4-size valves: the paper's e_F ≤ (0.2261, 0.2897) is not met (measured
-/// (0.47, 0.69)); this holds the measured level.
+/// (0.47, 0.72)); this holds the measured level.
 #[test]
 fn a_5_s_sine_with_larger_valves() {
     let r = run(&spec(
