@@ -1139,14 +1139,11 @@ mod tests {
             kind: ControllerKind::Diarc,
             trajectory: Trajectory::paper_sine(),
         });
-        live.run_cycles(100).unwrap();
-        assert!(
-            handle
-                .snapshot()
-                .nodes
-                .iter()
-                .all(|n| n.health == Health::Ok)
-        );
+        // Past the start, where the valves saturate while the pressures leave
+        // the rig's initial 200 kPa for the controller's null-space pressure.
+        live.run_cycles(1000).unwrap();
+        let nodes = handle.snapshot().nodes;
+        assert!(nodes.iter().all(|n| n.health == Health::Ok), "{nodes:?}");
         handle.send(Command::SimFaults(FaultOverrides {
             silent: [None, None, Some(true)],
             ..FaultOverrides::default()

@@ -58,10 +58,11 @@ fn below(what: &str, got: [f64; 2], bound: [f64; 2]) {
     );
 }
 
-/// 3°/5°, 15 s, 60 s. The paper's DIARC: L2[e] ≤ (0.0514, 0.0842), e_M ≤ (0.1406, 0.2477),
-/// e_F ≤ (0.1133, 0.2215), c_u ≤ 0.1 — not met here; this holds the measured level
-/// (default plant: L2 (0.058, 0.114), e_M (0.242, 0.547), e_F (0.183, 0.399), c_u ≤ 0.33) with
-/// a margin, and that DIARC beats DARC on every error index, as in the paper.
+/// 3°/5°, 15 s, 60 s. The paper's DIARC: L2[e] ≤ (0.0514, 0.0842) — met on the default plant
+/// (0.032, 0.069) and asserted there; e_M ≤ (0.1406, 0.2477), e_F ≤ (0.1133, 0.2215), c_u ≤ 0.1
+/// — not met (default plant: e_M (0.25, 0.33), e_F (0.110, 0.254), c_u ≤ 0.33); this holds the
+/// measured levels on every plant with a margin, and that DIARC beats DARC on every error
+/// index, as in the paper.
 #[test]
 fn sine_15_s_diarc_beats_darc_on_every_plant() {
     for name in PLANTS {
@@ -79,11 +80,14 @@ fn sine_15_s_diarc_beats_darc_on_every_plant() {
             60.0,
         ))
         .indexes;
-        below(&format!("{name} DIARC L2[e]"), diarc.l2_e_deg, [0.15, 0.15]);
-        below(&format!("{name} DIARC e_M"), diarc.e_m_deg, [0.6, 0.65]);
-        below(&format!("{name} DIARC e_F"), diarc.e_f_deg, [0.5, 0.5]);
+        if name == "default" {
+            below("default DIARC L2[e]", diarc.l2_e_deg, [0.0514, 0.0842]);
+        }
+        below(&format!("{name} DIARC L2[e]"), diarc.l2_e_deg, [0.1, 0.11]);
+        below(&format!("{name} DIARC e_M"), diarc.e_m_deg, [0.5, 0.45]);
+        below(&format!("{name} DIARC e_F"), diarc.e_f_deg, [0.35, 0.4]);
         assert!(
-            diarc.c_u.iter().all(|c| *c <= 0.5),
+            diarc.c_u.iter().all(|c| *c <= 0.45),
             "{name} c_u {:?}",
             diarc.c_u
         );
@@ -171,8 +175,8 @@ fn the_error_returns_to_its_band_after_dither() {
 }
 
 /// Smooth step to (3°, 5°): the paper's steady-state |e| ≤ 0.011° (the sensors' resolution) is
-/// not met; measured (0.034, 0.024)° on the default plant, up to 0.077° on variant A. This holds
-/// the measured level.
+/// not met; measured (0.017, 0.016)° on the default plant, up to 0.020° on the variants. This
+/// holds the measured level.
 #[test]
 fn a_smooth_step_settles() {
     for name in PLANTS {
@@ -184,12 +188,13 @@ fn a_smooth_step_settles() {
         };
         let r = run(&spec(ControllerKind::Diarc, step, plant(name), 10.0)).indexes;
         // e_F of a run without a period is over its last tenth: the last second, 6 s after the step.
-        below(&format!("{name} steady state"), r.e_f_deg, [0.09, 0.05]);
+        below(&format!("{name} steady state"), r.e_f_deg, [0.03, 0.03]);
     }
 }
 
-/// The Sec. V-D time-varying sine: the paper's e_M ≤ (0.42, 0.39) is met about θx and not
-/// about θy (default plant: (0.40, 0.57), variant A (0.65, 0.69)); this holds the measured level.
+/// The Sec. V-D time-varying sine: the paper's e_M ≤ (0.42, 0.39) is met about θx on the
+/// default plant and not about θy (default plant: (0.33, 0.46), variant A (0.43, 0.36)); this
+/// holds the measured level.
 #[test]
 fn the_varying_sine_is_followed() {
     for name in PLANTS {
@@ -199,12 +204,12 @@ fn the_varying_sine_is_followed() {
             plant(name),
             60.0,
         ));
-        below(&format!("{name} e_M"), r.indexes.e_m_deg, [0.75, 0.8]);
+        below(&format!("{name} e_M"), r.indexes.e_m_deg, [0.55, 0.6]);
     }
 }
 
 /// 5 s period with MHE4-size valves: the paper's e_F ≤ (0.2261, 0.2897) is not met (measured
-/// (0.47, 0.72)); this holds the measured level.
+/// (0.27, 0.47)); this holds the measured level.
 #[test]
 fn a_5_s_sine_with_larger_valves() {
     let r = run(&spec(
@@ -213,5 +218,5 @@ fn a_5_s_sine_with_larger_valves() {
         plant("mhe4"),
         30.0,
     ));
-    below("MHE4 e_F", r.indexes.e_f_deg, [0.6, 0.85]);
+    below("MHE4 e_F", r.indexes.e_f_deg, [0.35, 0.6]);
 }

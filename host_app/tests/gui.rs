@@ -145,7 +145,8 @@ fn the_escape_key_is_an_estop() {
 fn a_silenced_node_is_shown_faulted() {
     let mut rig = Rig::new();
     rig.click("Start");
-    rig.run_s(1.0);
+    // Past the start, where the valves saturate for a while (a warning).
+    rig.run_s(2.5);
     assert!(rig.node_label(2).contains("OK"), "{}", rig.node_label(2));
     rig.click("silence node 2");
     rig.run_s(0.5);
