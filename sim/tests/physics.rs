@@ -119,22 +119,7 @@ impl EnergyMeter {
 
 #[test]
 fn energy_is_conserved_without_friction_with_valves_closed() {
-    let mut plant = Plant::new(&ideal_file());
-    tilted(&mut plant, [3.0, -2.0], 2.5e5);
-    let meter = EnergyMeter::new(&plant);
-    let e0 = meter.energy(&plant);
-    let mut peak_kinetic: f64 = 0.0;
-    let mut worst: f64 = 0.0;
-    for _ in 0..200 {
-        plant.advance(0.01);
-        let s = plant.state();
-        peak_kinetic = peak_kinetic.max(
-            plant
-                .body()
-                .kinetic_energy(&s.theta_rad, &s.theta_dot_rad_s),
-        );
-        worst = worst.max((meter.energy(&plant) - e0).abs());
-    }
+    let (worst, peak_kinetic) = energy_drift(Method::Rk4, 5e-5);
     eprintln!("energy drift {worst:e} J, peak kinetic {peak_kinetic} J");
     assert!(
         peak_kinetic > 0.1,
@@ -184,13 +169,11 @@ fn ros2_conserves_energy_to_second_order() {
     assert!(fine < 2e-4 * peak, "drift {fine} J at the shipped step");
 }
 
-#[test]
-fn ros2_keeps_air_mass_and_the_polytrope_with_friction() {
-    let mut file = ideal_file();
-    file.truth.friction = default_file().truth.friction;
-    file.truth.integration = default_file().truth.integration;
-    assert_eq!(file.truth.integration.method, Method::Ros2);
-    let mut plant = Plant::new(&file);
+/// Over 1 s with the valves closed, from a tilt at 200 kPa: how far the
+/// muscles moved (m) and the relative change of each chamber's p Vⁿ; the air
+/// masses must not change at all.
+fn polytrope_drift(file: &PlantFile) -> (f64, [f64; 3]) {
+    let mut plant = Plant::new(file);
     tilted(&mut plant, [4.0, 3.0], 2.0e5);
     let m0 = plant.state().air_mass_kg;
     let n = plant.air().polytropic_index;
@@ -200,14 +183,32 @@ fn ros2_keeps_air_mass_and_the_polytrope_with_friction() {
             plant.state().pressure_pa[i] * plant.muscles()[i].volume_m3(x[i]).powf(n)
         })
     };
-    let k0 = pv_n(&plant);
+    let (k0, x0) = (
+        pv_n(&plant),
+        plant.kinematics().contractions(&plant.state().theta_rad),
+    );
     plant.advance(1.0);
+    let (k1, x1) = (
+        pv_n(&plant),
+        plant.kinematics().contractions(&plant.state().theta_rad),
+    );
     assert_eq!(plant.state().air_mass_kg, m0);
-    let k1 = pv_n(&plant);
-    for i in 0..3 {
-        let drift = ((k1[i] - k0[i]) / k0[i]).abs();
-        eprintln!("ROS2 p V^n drift of muscle {i}: {drift:e}");
-        assert!(drift < 1e-6, "p V^n of muscle {i} changed by {drift:e}");
+    (
+        (x1 - x0).norm(),
+        [0, 1, 2].map(|i| ((k1[i] - k0[i]) / k0[i]).abs()),
+    )
+}
+
+#[test]
+fn ros2_keeps_air_mass_and_the_polytrope_with_friction() {
+    let mut file = ideal_file();
+    file.truth.friction = default_file().truth.friction;
+    file.truth.integration = default_file().truth.integration;
+    assert_eq!(file.truth.integration.method, Method::Ros2);
+    let (_, drift) = polytrope_drift(&file);
+    for (i, d) in drift.iter().enumerate() {
+        eprintln!("ROS2 p V^n drift of muscle {i}: {d:e}");
+        assert!(*d < 1e-6, "p V^n of muscle {i} changed by {d:e}");
     }
 }
 
@@ -263,28 +264,10 @@ fn theta_zero_is_an_equilibrium_with_equal_forces_and_no_gravity_offset() {
 
 #[test]
 fn closed_valves_keep_air_mass_and_the_polytrope() {
-    let mut plant = Plant::new(&ideal_file());
-    tilted(&mut plant, [4.0, 3.0], 2.0e5);
-    let m0 = plant.state().air_mass_kg;
-    let n = plant.air().polytropic_index;
-    let pv_n = |plant: &Plant| {
-        let x = plant.kinematics().contractions(&plant.state().theta_rad);
-        Vector3::from_fn(|i, _| {
-            plant.state().pressure_pa[i] * plant.muscles()[i].volume_m3(x[i]).powf(n)
-        })
-    };
-    let k0 = pv_n(&plant);
-    let x0 = plant.kinematics().contractions(&plant.state().theta_rad);
-    plant.advance(1.0);
-    let x1 = plant.kinematics().contractions(&plant.state().theta_rad);
-    assert!((x1 - x0).norm() > 1e-4, "the muscles should have moved");
-    assert_eq!(plant.state().air_mass_kg, m0);
-    let k1 = pv_n(&plant);
-    for i in 0..3 {
-        assert!(
-            ((k1[i] - k0[i]) / k0[i]).abs() < 1e-9,
-            "p V^n of muscle {i} changed"
-        );
+    let (moved, drift) = polytrope_drift(&ideal_file());
+    assert!(moved > 1e-4, "the muscles should have moved");
+    for (i, d) in drift.iter().enumerate() {
+        assert!(*d < 1e-9, "p V^n of muscle {i} changed by {d:e}");
     }
 }
 
