@@ -226,7 +226,10 @@ fn pair(v: &serde_json::Value, key: &str) -> [f64; 2] {
     [a[0].as_f64().unwrap(), a[1].as_f64().unwrap()]
 }
 
-const RUN: [&str; 4] = ["--duration-s", "10", "--settle-s", "1"];
+/// 10 s of the paper's sine after the runner's default 3 s settle, in which
+/// the pressures go from the rig's initial 200 kPa to the controller's
+/// null-space pressure (1 s is not enough for that at 100 kPa).
+const RUN: [&str; 4] = ["--duration-s", "10", "--settle-s", "3"];
 
 /// SYNC period of the real-time cases (`real_time_*`), ms: the host's default
 /// rate, 500 Hz. In the VM they need `vm.sh --counted-clock`: on the host's
