@@ -49,7 +49,7 @@ const SNAPSHOT_EVERY: u64 = 10;
 const LOAD_WINDOW_S: f64 = 0.5;
 
 /// The trajectory's first posture is held this long after Start, s.
-pub const SETTLE_S: f64 = 1.0;
+pub const SETTLE_S: f64 = 3.0;
 
 /// Faults kept in the snapshot, newest last.
 const FAULTS_SHOWN: usize = 50;
@@ -1057,7 +1057,8 @@ mod tests {
         live.run_cycles(10).unwrap();
         handle.send(Command::Record(Some(path.clone())));
         let before = live.session.stats();
-        live.run_cycles(1000).unwrap();
+        // The 3 s settle and 1 s of the trajectory.
+        live.run_cycles(2000).unwrap();
         handle.send(Command::Record(None));
         live.step().unwrap();
         let after = live.session.stats();

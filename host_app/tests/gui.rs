@@ -96,8 +96,8 @@ fn start_makes_the_posture_follow_the_sine() {
     let mut rig = Rig::new();
     assert_eq!(rig.ui.state().snapshot().state, SessionState::Ready);
     rig.click("Start");
-    // 1 s of settling, then 4 s of the paper's 15 s sine: θ_d near (3°, 5°).
-    rig.run_s(5.0);
+    // 3 s of settling, then 4 s of the paper's 15 s sine: θ_d near (3°, 5°).
+    rig.run_s(7.0);
     let app = rig.ui.state();
     assert_eq!(app.snapshot().state, SessionState::Running);
     let last = *app.history().last().unwrap();
@@ -145,7 +145,8 @@ fn the_escape_key_is_an_estop() {
 fn a_silenced_node_is_shown_faulted() {
     let mut rig = Rig::new();
     rig.click("Start");
-    // Past the start, where the valves saturate for a while (a warning).
+    // In the settle, past the valves' saturation while the pressures leave
+    // the rig's initial 200 kPa (a warning).
     rig.run_s(2.5);
     assert!(rig.node_label(2).contains("OK"), "{}", rig.node_label(2));
     rig.click("silence node 2");
