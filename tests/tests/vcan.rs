@@ -226,6 +226,27 @@ fn pair(v: &serde_json::Value, key: &str) -> [f64; 2] {
     [a[0].as_f64().unwrap(), a[1].as_f64().unwrap()]
 }
 
+/// Asserts that run `a`'s L2[e] and e_M are at most `factor` times run `b`'s, per axis.
+fn errors_at_most(
+    a: &serde_json::Value,
+    a_name: &str,
+    factor: f64,
+    b: &serde_json::Value,
+    b_name: &str,
+) {
+    for key in ["l2_e_deg", "e_m_deg"] {
+        let (x, y) = (pair(a, key), pair(b, key));
+        for k in 0..2 {
+            assert!(
+                x[k] <= factor * y[k],
+                "{key}[{k}]: {} {a_name}, {} {b_name}",
+                x[k],
+                y[k]
+            );
+        }
+    }
+}
+
 /// 10 s of the paper's sine after the runner's default 3 s settle, in which
 /// the pressures go from the rig's initial 200 kPa to the controller's
 /// null-space pressure (1 s is not enough for that at 100 kPa).
@@ -300,17 +321,13 @@ fn real_time_over_vcan_runs_without_a_fault() {
     args.extend(RUN);
     let in_process = json(&host(&args).wait(Duration::from_secs(300)));
     eprintln!("real time over vcan: {v}\nin process: {in_process}");
-    for key in ["l2_e_deg", "e_m_deg"] {
-        let (x, y) = (pair(&v, key), pair(&in_process, key));
-        for k in 0..2 {
-            assert!(
-                x[k] <= 1.25 * y[k],
-                "{key}[{k}]: {} in real time over vcan, {} in process",
-                x[k],
-                y[k]
-            );
-        }
-    }
+    errors_at_most(
+        &v,
+        "in real time over vcan",
+        1.25,
+        &in_process,
+        "in process",
+    );
 }
 
 #[test]
@@ -335,17 +352,7 @@ fn a_storm_of_random_frames_is_survived() {
     );
     let stormy = json(&out);
     assert!(out.status.success() || !stormy["faults"].as_array().unwrap().is_empty());
-    for key in ["l2_e_deg", "e_m_deg"] {
-        let (x, y) = (pair(&stormy, key), pair(&calm, key));
-        for k in 0..2 {
-            assert!(
-                x[k] <= 2.0 * y[k],
-                "{key}[{k}]: {} in the storm, {} without",
-                x[k],
-                y[k]
-            );
-        }
-    }
+    errors_at_most(&stormy, "in the storm", 2.0, &calm, "without");
 }
 
 #[test]
