@@ -63,18 +63,15 @@ pub fn classic_frame_bits(id: Id, data: &[u8]) -> u32 {
     let data = data.get(..8).unwrap_or(data);
     let n = data.len() as u32;
     let header = classic_header(id, n);
-    // Every frame on the simulated bus passes here: the CRC takes the payload
-    // a byte at a time, and the stuffing goes run by run, not bit by bit.
-    let crc = data.iter().fold(
-        crc15_word(u128::from(header.value), header.len),
-        |crc, &byte| ((crc << 8) & 0x7FFF) ^ CRC15_TABLE[usize::from(((crc >> 7) as u8) ^ byte)],
-    );
-    // Header, payload and CRC in one word, the first bit on the wire the most
-    // significant: at most 39 + 64 + 15 = 118 bits.
+    // Every frame on the simulated bus passes here, so both passes go a byte
+    // at a time. Header and payload in one word, the first bit on the wire
+    // the most significant: at most 39 + 64 bits.
     let word = data.iter().fold(u128::from(header.value), |word, &byte| {
         (word << 8) | u128::from(byte)
     });
-    let len = header.len + 8 * n + 15;
+    let len = header.len + 8 * n;
+    let crc = crc15_word(word, len);
+    let len = len + 15;
     len + stuff_bits((word << 15) | u128::from(crc), len) + TRAILER_BITS
 }
 
@@ -224,12 +221,15 @@ fn fd_length(len: usize) -> (u32, u8) {
         .map_or((64, 15), |(&n, dlc)| (u32::from(n), dlc))
 }
 
-/// CAN CRC-15 (initial value 0) of an unstuffed bit sequence.
-/// CRC-15 of the `len` low bits of `bits`, most significant first.
-fn crc15_word(bits: u128, len: u32) -> u16 {
-    (0..len)
-        .rev()
-        .fold(0, |crc: u16, i| crc15_bit(crc, (bits >> i) & 1 == 1))
+/// CAN CRC-15 (initial value 0) of the `len` low bits of `word`, most
+/// significant first, a byte at a time. With the register starting at 0,
+/// leading zero bits leave it at 0, so the word is taken padded with zeros
+/// to whole bytes at its top.
+fn crc15_word(word: u128, len: u32) -> u16 {
+    (0..len.div_ceil(8)).rev().fold(0, |crc, k| {
+        let byte = (word >> (8 * k)) as u8;
+        ((crc << 8) & 0x7FFF) ^ CRC15_TABLE[usize::from(((crc >> 7) as u8) ^ byte)]
+    })
 }
 
 /// One bit into the CRC-15 register.
@@ -261,42 +261,49 @@ const CRC15_TABLE: [u16; 256] = {
 };
 
 /// Stuff bits of the `len` low bits of `word` (sent most significant first),
-/// from [`Stuffer::START`], a run of equal bits at a time: in a run of `l`
-/// bits that continues a count of `c`, the first stuff bit comes after `5 − c`
-/// bits and then one after every 5 more, since each stuff bit starts a run of
-/// the other value.
+/// from [`Stuffer::START`]: the bits above the last whole byte one at a time,
+/// then a byte at a time through [`STUFF_TABLE`].
 fn stuff_bits(word: u128, len: u32) -> u32 {
-    let mut bits = word.checked_shl(128 - len).unwrap_or(0);
-    let mut remaining = len;
-    let Stuffer { mut last, run } = Stuffer::START;
-    let mut run = u32::from(run);
+    let head = len % 8;
+    let mut stuffer = Stuffer::START;
     let mut stuff = 0;
-    while remaining > 0 {
-        let value = bits >> 127 == 1;
-        let same = if value {
-            (!bits).leading_zeros()
-        } else {
-            bits.leading_zeros()
-        };
-        let l = same.min(remaining);
-        let count = if value == last { run } else { 0 };
-        let first = 5 - count;
-        if l >= first {
-            stuff += 1 + (l - first) / 5;
-            let rest = (l - first) % 5;
-            (last, run) = if rest == 0 {
-                (!value, 1)
-            } else {
-                (value, rest)
-            };
-        } else {
-            (last, run) = (value, count + l);
-        }
-        bits = bits.checked_shl(l).unwrap_or(0);
-        remaining -= l;
+    for i in (len - head..len).rev() {
+        stuff += u32::from(stuffer.push((word >> i) & 1 == 1));
+    }
+    let mut state = stuffer.index();
+    for k in (0..len / 8).rev() {
+        let entry = STUFF_TABLE[state][usize::from((word >> (8 * k)) as u8)];
+        stuff += u32::from(entry >> 4);
+        state = usize::from(entry & 0x0F);
     }
     stuff
 }
+
+/// For each stuffer state ([`Stuffer::index`]) and byte sent in it, most
+/// significant bit first: the stuff bits it adds (high nibble) and the state
+/// after it (low nibble).
+const STUFF_TABLE: [[u8; 256]; 10] = {
+    let mut table = [[0; 256]; 10];
+    let mut state = 0;
+    while state < 10 {
+        let mut byte = 0;
+        while byte < 256 {
+            let mut stuffer = Stuffer::from_index(state);
+            let mut stuff = 0;
+            let mut bit = 8;
+            while bit > 0 {
+                bit -= 1;
+                if stuffer.push((byte >> bit) & 1 == 1) {
+                    stuff += 1;
+                }
+            }
+            table[state][byte] = (stuff << 4) | stuffer.index() as u8;
+            byte += 1;
+        }
+        state += 1;
+    }
+    table
+};
 
 #[derive(Clone, Copy)]
 struct Stuffer {
@@ -310,7 +317,7 @@ impl Stuffer {
 
     /// Sends `bit`; `true` when a stuff bit follows it, which is then counted
     /// in the state as sent.
-    fn push(&mut self, bit: bool) -> bool {
+    const fn push(&mut self, bit: bool) -> bool {
         if bit == self.last {
             self.run += 1;
         } else {
@@ -321,6 +328,19 @@ impl Stuffer {
             *self = Self { last: !bit, run: 1 };
         }
         stuff
+    }
+
+    /// The state as a number in 0..10: the run (0..=4) and the last bit.
+    const fn index(self) -> usize {
+        self.run as usize + if self.last { 5 } else { 0 }
+    }
+
+    /// The state [`Stuffer::index`] numbers `i`.
+    const fn from_index(i: usize) -> Self {
+        Self {
+            last: i >= 5,
+            run: (i % 5) as u8,
+        }
     }
 }
 
