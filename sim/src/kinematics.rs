@@ -138,16 +138,24 @@ impl Kinematics {
         &self,
         trig: &AngleTrig,
     ) -> (Vector3<f64>, Matrix3x2<f64>) {
-        let (r, dr_x, dr_y) = rotation_and_partials_trig(trig);
+        let AngleTrig { sx, cx, sy, cy } = *trig;
+        // The platform points lie in the platform's plane (z = 0), so R a_i
+        // and its partials take only the first two columns of R = Ry·Rx and
+        // of ∂R/∂θk (see `rotation_and_partials_trig`), written out: the
+        // plant evaluates this twice per step.
         let mut x = Vector3::zeros();
         let mut j = Matrix3x2::zeros();
         for i in 0..3 {
-            let d = self.joint + r * self.platform[i] - self.base[i];
+            let (ax, ay) = (self.platform[i].x, self.platform[i].y);
+            let ra = Vector3::new(cy * ax + sy * sx * ay, cx * ay, -sy * ax + cy * sx * ay);
+            let d = self.joint + ra - self.base[i];
             let l = d.norm();
             x[i] = self.bias_contraction_m + self.rest_length_m[i] - l;
             // ∂l/∂θk = (d/l)·(∂R/∂θk a_i); the contraction shrinks as l grows.
-            j[(i, 0)] = -d.dot(&(dr_x * self.platform[i])) / l;
-            j[(i, 1)] = -d.dot(&(dr_y * self.platform[i])) / l;
+            let dra_x = Vector3::new(sy * cx, -sx, cy * cx) * ay;
+            let dra_y = Vector3::new(-sy * ax + cy * sx * ay, 0.0, -cy * ax - sy * sx * ay);
+            j[(i, 0)] = -d.dot(&dra_x) / l;
+            j[(i, 1)] = -d.dot(&dra_y) / l;
         }
         (x, j)
     }
@@ -213,7 +221,9 @@ mod tests {
     fn jacobian_matches_finite_differences() {
         let k = kin();
         let theta = Vector2::new(0.07, -0.12);
-        let (_, j) = k.contractions_and_jacobian(&theta);
+        let (x, j) = k.contractions_and_jacobian(&theta);
+        // The written-out pass and the full rotation give the same lengths.
+        assert!((x - k.contractions(&theta)).amax() < 1e-15);
         let h = 1e-7;
         for c in 0..2 {
             let mut dt = Vector2::zeros();

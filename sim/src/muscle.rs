@@ -71,7 +71,7 @@ impl MuscleModel {
     pub fn friction_n(&self, x_dot_m_s: f64, p_gauge_pa: f64) -> f64 {
         let f = &self.friction;
         let coulomb = (f.coulomb_n + f.coulomb_per_pa * p_gauge_pa.max(0.0))
-            * (x_dot_m_s / f.stribeck_m_s).tanh();
+            * tanh(x_dot_m_s / f.stribeck_m_s);
         coulomb + f.viscous_n_s_m * x_dot_m_s
     }
 
@@ -80,7 +80,7 @@ impl MuscleModel {
     pub fn friction_and_slope(&self, x_dot_m_s: f64, p_gauge_pa: f64) -> (f64, f64) {
         let f = &self.friction;
         let coulomb = f.coulomb_n + f.coulomb_per_pa * p_gauge_pa.max(0.0);
-        let t = (x_dot_m_s / f.stribeck_m_s).tanh();
+        let t = tanh(x_dot_m_s / f.stribeck_m_s);
         (
             coulomb * t + f.viscous_n_s_m * x_dot_m_s,
             coulomb * (1.0 - t * t) / f.stribeck_m_s + f.viscous_n_s_m,
@@ -104,10 +104,39 @@ impl MuscleModel {
     }
 }
 
+/// tanh x as 1 − 2/(e^{2|x|} + 1) with the sign of x: one `exp`, where the
+/// C library's `tanh` costs about four times as much (it goes through
+/// `expm1` for the relative precision near 0). The absolute error stays
+/// within a few units of 1e-16, which is all a friction force needs; the
+/// plant evaluates three of these per derivative.
+fn tanh(x: f64) -> f64 {
+    let t = 1.0 - 2.0 / ((2.0 * x.abs()).exp() + 1.0);
+    t.copysign(x)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::params::PlantFile;
+
+    #[test]
+    fn one_exp_tanh_agrees_with_the_c_library_to_1e_15() {
+        let mut worst = 0.0_f64;
+        for i in -40_000..=40_000 {
+            let x = f64::from(i) * 5e-4; // −20 ..= 20
+            worst = worst.max((tanh(x) - x.tanh()).abs());
+        }
+        assert!(worst < 1e-15, "worst {worst:e}");
+        assert_eq!(tanh(0.0), 0.0);
+        assert_eq!(
+            tanh(-1e-300).to_bits(),
+            (-0.0_f64).to_bits(),
+            "keeps the sign"
+        );
+        assert_eq!(tanh(1e3), 1.0);
+        assert_eq!(tanh(f64::NEG_INFINITY), -1.0);
+        assert!(tanh(f64::NAN).is_nan());
+    }
 
     #[test]
     fn default_fit_matches_the_festo_data_points() {
