@@ -234,6 +234,9 @@ impl Node {
 
     /// Handles one received frame.
     pub fn on_frame(&mut self, id: Id, remote: bool, data: &[u8], now_us: u64) {
+        if !self.accepts(id) {
+            return;
+        }
         let me = self.config.node_id;
         let message = match Message::decode_parts(id, remote, data) {
             Ok(m) => m,
@@ -309,6 +312,18 @@ impl Node {
             }
             _ => {}
         }
+    }
+
+    /// The node's acceptance filter: NMT, SYNC and its own setpoint. The
+    /// other nodes' samples and setpoints, heartbeats and EMCYs are none of
+    /// its business; [`Node::on_frame`] drops them undecoded, and a HAL
+    /// whose CAN controller has filter banks can program them from this.
+    pub fn accepts(&self, id: Id) -> bool {
+        let Id::Standard(id) = id else { return false };
+        let raw = id.as_raw();
+        raw == MessageKind::Nmt.cob_base()
+            || raw == MessageKind::Sync.cob_base()
+            || raw == MessageKind::Setpoint.cob_id(self.config.node_id)
     }
 
     /// A frame on this node's setpoint identifier that did not decode:

@@ -152,6 +152,17 @@ fn commands_for_other_nodes_are_ignored() {
 }
 
 #[test]
+fn the_acceptance_filter_takes_nmt_sync_and_this_nodes_setpoint_only() {
+    let node = Node::new(NodeConfig::new(me()));
+    let accepted: Vec<u16> = (0..0x800)
+        .filter(|&raw| node.accepts(Id::Standard(StandardId::new(raw).unwrap())))
+        .collect();
+    assert_eq!(accepted, [0x000, 0x080, 0x200 + u16::from(ME)]);
+    let extended = pamrig_protocol::embedded_can::ExtendedId::new(0x080).unwrap();
+    assert!(!node.accepts(Id::Extended(extended)));
+}
+
+#[test]
 fn watchdog_trips_after_ten_missed_setpoints_latches_and_only_nmt_clears_it() {
     let mut node = operational(NodeConfig::new(me()));
     let (t, sent) = run_cycles(&mut node, 1_000, 50, 2e5, |k| k < 20);
