@@ -70,6 +70,90 @@ impl DisturbanceTorque {
     }
 }
 
+/// Windows a [`HeldSequence`] advances by rotation before it recomputes
+/// its sines directly; keeps the rounding of the rotations near 1e-13.
+const RESYNC_WINDOWS: u32 = 1000;
+
+/// The held torque of [`DisturbanceTorque::held`] for a plant that walks
+/// through time window by window: each next window turns every component's
+/// (sin, cos) by its fixed angle per window (four multiplications) instead
+/// of a new `sin`. A jump to any other window, and every
+/// [`RESYNC_WINDOWS`]th window, recomputes them directly, so the value
+/// depends on the window alone to within rounding (about 1e-13 of the
+/// amplitude), and the same run gives the same values.
+#[derive(Clone, Debug, PartialEq)]
+pub struct HeldSequence {
+    torque: DisturbanceTorque,
+    /// Per component, (sin, cos) of its angle per window.
+    turn: [[(f64, f64); COMPONENTS]; 2],
+    /// Per component, (sin, cos) of its phase at the current window's middle.
+    phase: [[(f64, f64); COMPONENTS]; 2],
+    window: i64,
+    value: Vector2<f64>,
+    until_resync: u32,
+}
+
+impl HeldSequence {
+    /// Walks `torque`'s held values; no window yet.
+    pub fn new(torque: DisturbanceTorque) -> Self {
+        let turn = torque
+            .components
+            .map(|axis| axis.map(|(_, w, _)| (w * HOLD_S).sin_cos()));
+        Self {
+            torque,
+            turn,
+            phase: [[(0.0, 1.0); COMPONENTS]; 2],
+            window: i64::MIN,
+            value: Vector2::zeros(),
+            until_resync: 0,
+        }
+    }
+
+    /// The torque held over the window that contains `t_s`, N·m.
+    pub fn at(&mut self, t_s: f64) -> Vector2<f64> {
+        let window = (t_s / HOLD_S).floor() as i64;
+        if window == self.window {
+            return self.value;
+        }
+        if self.window.checked_add(1) == Some(window) && self.until_resync > 0 {
+            for (phases, turns) in self.phase.iter_mut().zip(&self.turn) {
+                for ((s, c), (ts, tc)) in phases.iter_mut().zip(turns) {
+                    (*s, *c) = (*s * tc + *c * ts, *c * tc - *s * ts);
+                }
+            }
+            self.until_resync -= 1;
+        } else {
+            let middle = (window as f64 + 0.5) * HOLD_S;
+            for (phases, comps) in self.phase.iter_mut().zip(&self.torque.components) {
+                for (sc, (_, w, phi)) in phases.iter_mut().zip(comps) {
+                    *sc = (w * middle + phi).sin_cos();
+                }
+            }
+            self.until_resync = RESYNC_WINDOWS;
+        }
+        let band = |axis: usize| -> f64 {
+            self.torque.components[axis]
+                .iter()
+                .zip(&self.phase[axis])
+                .map(|((a, _, _), (s, _))| a * s)
+                .sum()
+        };
+        self.window = window;
+        self.value = self.torque.constant_n_m + Vector2::new(band(0), band(1));
+        self.value
+    }
+
+    /// [`HeldSequence::at`] without moving: the current window's value if
+    /// `t_s` is in it, else computed directly.
+    pub fn peek(&self, t_s: f64) -> Vector2<f64> {
+        if (t_s / HOLD_S).floor() as i64 == self.window {
+            self.value
+        } else {
+            self.torque.held(t_s)
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -94,5 +178,31 @@ mod tests {
         assert!((ry - 0.1).abs() < 0.01, "rms y {ry}");
         assert_eq!(a, DisturbanceTorque::new(&d, 7));
         assert_ne!(a, DisturbanceTorque::new(&d, 8));
+    }
+
+    #[test]
+    fn the_walked_sequence_keeps_to_the_direct_values() {
+        let d = Disturbance {
+            constant_n_m: [0.5, -0.3],
+            band_rms_n_m: [0.3, 0.1],
+            band_hz: [0.1, 20.0],
+        };
+        let direct = DisturbanceTorque::new(&d, 3);
+        let mut walk = HeldSequence::new(direct.clone());
+        let mut worst = 0.0_f64;
+        // 100 s window by window, four plant steps per window, then jumps.
+        for k in 0..400_000_u32 {
+            let t = f64::from(k) * 0.25e-3;
+            worst = worst.max((walk.at(t) - direct.held(t)).amax());
+        }
+        for t in [7.0001, 3.5, 3.5011, 1e4] {
+            assert!(
+                (walk.at(t) - direct.held(t)).amax() < 1e-14,
+                "a jump recomputes"
+            );
+            assert_eq!(walk.peek(t), walk.at(t));
+        }
+        assert!(worst < 1e-12, "worst {worst:e}");
+        assert_eq!(walk.peek(0.0), direct.held(0.0));
     }
 }

@@ -24,7 +24,7 @@
 
 use nalgebra::{Matrix2, Matrix3, SVector, Vector2, Vector3};
 
-use crate::disturbance::DisturbanceTorque;
+use crate::disturbance::{DisturbanceTorque, HeldSequence};
 use crate::dynamics::RigidBody;
 use crate::faults::FaultSchedule;
 use crate::kinematics::{AngleTrig, Kinematics};
@@ -128,7 +128,7 @@ pub struct Plant {
     mode: ValveMode,
     air: Air,
     tilt_limit_rad: f64,
-    disturbance: DisturbanceTorque,
+    disturbance: HeldSequence,
     transducers: Transducers,
     faults: FaultSchedule,
     step_s: f64,
@@ -138,8 +138,6 @@ pub struct Plant {
     locked: bool,
     /// R·T of the air, J/kg.
     rt: f64,
-    /// The held disturbance and the hold window it belongs to.
-    disturbance_cache: (i64, Vector2<f64>),
 }
 
 impl Plant {
@@ -189,7 +187,10 @@ impl Plant {
             mode: t.integration.valve_mode,
             air: t.air.clone(),
             tilt_limit_rad: t.geometry.tilt_limit_deg.to_radians(),
-            disturbance: DisturbanceTorque::new(&t.disturbance, file.seed ^ 0xD157_0000),
+            disturbance: HeldSequence::new(DisturbanceTorque::new(
+                &t.disturbance,
+                file.seed ^ 0xD157_0000,
+            )),
             transducers: Transducers::new(&t.sensors, file.seed ^ 0x5E45_0000),
             faults: FaultSchedule::new(file.faults.clone()),
             step_s: t.integration.step_s,
@@ -198,7 +199,6 @@ impl Plant {
             state,
             locked: false,
             rt,
-            disturbance_cache: (i64::MIN, Vector2::zeros()),
         }
     }
 
@@ -436,7 +436,7 @@ impl Plant {
             fill: self.valves.map(|[f, _]| f64::from(u8::from(f.is_open()))),
             exhaust: self.valves.map(|[_, e]| f64::from(u8::from(e.is_open()))),
             supply_pa: self.supply_pa(self.time_s()),
-            disturbance_n_m: self.disturbance.held(self.time_s()),
+            disturbance_n_m: self.disturbance.peek(self.time_s()),
         };
         self.derivative(&self.state, &u).1
     }
@@ -448,15 +448,6 @@ impl Plant {
             + self.air.atmosphere_pa
     }
 
-    /// The disturbance torque of `t_s`'s hold window, computed once per window.
-    fn held_disturbance(&mut self, t_s: f64) -> Vector2<f64> {
-        let window = (t_s / crate::disturbance::HOLD_S).floor() as i64;
-        if self.disturbance_cache.0 != window {
-            self.disturbance_cache = (window, self.disturbance.held(t_s));
-        }
-        self.disturbance_cache.1
-    }
-
     /// Advances one fixed step of the plant file's method.
     pub fn step(&mut self) {
         let t = self.time_s();
@@ -465,7 +456,7 @@ impl Plant {
             fill,
             exhaust,
             supply_pa: self.supply_pa(t),
-            disturbance_n_m: self.held_disturbance(t),
+            disturbance_n_m: self.disturbance.at(t),
         };
         let h = self.step_s;
         let y = self.state.to_vector();
