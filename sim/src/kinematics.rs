@@ -54,6 +54,26 @@ impl AngleTrig {
         let (sy, cy) = theta.y.sin_cos();
         Self { sx, cx, sy, cy }
     }
+
+    /// The sines and cosines of θ + δ from those of θ, by the angle-sum
+    /// formulas with Taylor series of sin δ and cos δ (to δ⁵ and δ⁶: below
+    /// 1e-19 of truncation for |δ| ≤ 1e-3, so as exact as `sin_cos`);
+    /// directly if either |δk| is larger. A plant step moves θ by about
+    /// 1e-5 rad.
+    pub fn turned(&self, theta: &Vector2<f64>, delta: &Vector2<f64>) -> Self {
+        if delta.amax() > 1e-3 || !delta.iter().all(|d| d.is_finite()) {
+            return Self::new(&(theta + delta));
+        }
+        let turn = |s: f64, c: f64, d: f64| {
+            let d2 = d * d;
+            let sd = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0));
+            let cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0));
+            (s * cd + c * sd, c * cd - s * sd)
+        };
+        let (sx, cx) = turn(self.sx, self.cx, delta.x);
+        let (sy, cy) = turn(self.sy, self.cy, delta.y);
+        Self { sx, cx, sy, cy }
+    }
 }
 
 /// `Ry(θy)·Rx(θx)` and its partial derivatives with respect to θx and θy.
@@ -215,6 +235,28 @@ mod tests {
         let rx = nalgebra::Rotation3::from_axis_angle(&Vector3::x_axis(), theta.x);
         let ry = nalgebra::Rotation3::from_axis_angle(&Vector3::y_axis(), theta.y);
         assert!((r - (ry * rx).matrix()).norm() < 1e-15);
+    }
+
+    #[test]
+    fn turned_angles_agree_with_sin_cos() {
+        let mut worst = 0.0_f64;
+        for i in 0..2000 {
+            let k = f64::from(i);
+            let theta = Vector2::new((k * 0.37).sin() * 0.3, (k * 0.71).cos() * 0.3);
+            // Up to the 1e-3 rad the series covers, and past it (computed directly).
+            let delta = Vector2::new((k * 1.3).sin(), (k * 2.9).cos()) * (1.5e-3 * k / 2000.0);
+            let turned = AngleTrig::new(&theta).turned(&theta, &delta);
+            let direct = AngleTrig::new(&(theta + delta));
+            for (a, b) in [
+                (turned.sx, direct.sx),
+                (turned.cx, direct.cx),
+                (turned.sy, direct.sy),
+                (turned.cy, direct.cy),
+            ] {
+                worst = worst.max((a - b).abs());
+            }
+        }
+        assert!(worst < 1e-15, "worst {worst:e}");
     }
 
     #[test]

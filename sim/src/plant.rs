@@ -359,7 +359,18 @@ impl Plant {
         u: &StepInputs,
         damping: Option<&mut Matrix2<f64>>,
     ) -> (State, Outputs) {
-        let trig = AngleTrig::new(&s.theta_rad);
+        self.derivative_trig(s, &AngleTrig::new(&s.theta_rad), u, damping)
+    }
+
+    /// [`Plant::derivative_with`] with the sines and cosines of `s.theta_rad` given.
+    fn derivative_trig(
+        &self,
+        s: &State,
+        trig: &AngleTrig,
+        u: &StepInputs,
+        damping: Option<&mut Matrix2<f64>>,
+    ) -> (State, Outputs) {
+        let trig = *trig;
         let (x, j) = self.kinematics.contractions_and_jacobian_trig(&trig);
         let x_dot = j * s.theta_dot_rad_s;
         let atm = self.air.atmosphere_pa;
@@ -483,8 +494,10 @@ impl Plant {
     fn ros2(&self, y: &Vector10, u: &StepInputs, h: f64) -> Vector10 {
         const GAMMA: f64 = 1.0 + std::f64::consts::FRAC_1_SQRT_2;
         let mut a = Matrix2::zeros();
+        let s0 = State::from_vector(y);
+        let trig0 = AngleTrig::new(&s0.theta_rad);
         let f0 = self
-            .derivative_with(&State::from_vector(y), u, Some(&mut a))
+            .derivative_trig(&s0, &trig0, u, Some(&mut a))
             .0
             .to_vector();
         // I − γhA is invertible for the damping's A (its eigenvalues are ≤ 0);
@@ -498,10 +511,10 @@ impl Plant {
             v
         };
         let k1 = solve(f0);
-        let f1 = self
-            .derivative(&State::from_vector(&(y + k1 * h)), u)
-            .0
-            .to_vector();
+        let s1 = State::from_vector(&(y + k1 * h));
+        // The second stage's angles are the first's turned by h θ̇.
+        let trig1 = trig0.turned(&s0.theta_rad, &(s1.theta_rad - s0.theta_rad));
+        let f1 = self.derivative_trig(&s1, &trig1, u, None).0.to_vector();
         let k2 = solve(f1 - k1 * 2.0);
         y + (k1 * 3.0 + k2) * (0.5 * h)
     }
