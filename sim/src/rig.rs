@@ -80,6 +80,9 @@ pub struct Rig {
     held_sync: Vec<Option<CanAnyFrame>>,
     /// Per port, its SYNC was already given from node 1's copy.
     sync_already_given: Vec<bool>,
+    /// Per node, when its valve commands next change (µs); 0 after anything
+    /// that may change them (a tick, a frame), so they are read again.
+    valve_edge_us: [u64; 3],
 }
 
 /// Whether a frame is the SYNC.
@@ -112,6 +115,7 @@ impl Rig {
             syncs: 0,
             rejected_frames: 0,
             held_sync: vec![None; n_ports],
+            valve_edge_us: [0; 3],
             sync_already_given: vec![false; n_ports],
         }
     }
@@ -149,8 +153,14 @@ impl Rig {
             let now_us = micros(self.plant.time_s());
             if self.nodes.iter().any(|n| n.tick_due(now_us)) {
                 let readings = self.plant.read_sensors();
-                for (node, r) in self.nodes.iter_mut().zip(readings) {
+                for ((node, r), edge) in self
+                    .nodes
+                    .iter_mut()
+                    .zip(readings)
+                    .zip(&mut self.valve_edge_us)
+                {
                     if node.tick_due(now_us) {
+                        *edge = 0;
                         node.tick(
                             now_us,
                             Ok(r.pressure_pa_gauge as f32),
@@ -160,8 +170,13 @@ impl Rig {
                 }
                 self.flush()?;
             }
+            // The PWM outputs hold between their edges: read them only there.
             for (i, node) in self.nodes.iter_mut().enumerate() {
+                if now_us < self.valve_edge_us[i] {
+                    continue;
+                }
                 let out = node.valve_commands(now_us);
+                self.valve_edge_us[i] = node.next_valve_edge_us(now_us);
                 let command = match self.drive {
                     Drive::Switched => ValveCommand::Switched {
                         fill: out.fill,
@@ -196,6 +211,7 @@ impl Rig {
         }
         let now_us = micros(self.plant.time_s());
         if let Some(node) = self.nodes.get_mut(i) {
+            self.valve_edge_us[i] = 0;
             node.on_frame(frame.id(), frame.is_remote_frame(), frame.data(), now_us);
         }
     }
