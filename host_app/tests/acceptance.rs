@@ -5,7 +5,7 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-use pamrig::control::config::ControllerKind;
+use pamrig::control::config::{ControllerKind, FrictionVelocity};
 use pamrig::control::trajectory::Trajectory;
 use pamrig::runner::{RunResult, RunSpec, run_builtin};
 use pamrig_sim::PlantFile;
@@ -209,14 +209,18 @@ fn the_varying_sine_is_followed() {
 }
 
 /// 5 s period with MHE4-size valves: the paper's e_F ≤ (0.2261, 0.2897) is not met (measured
-/// (0.27, 0.47)); this holds the measured level.
+/// (0.27, 0.47)); this holds the measured level. With the model's friction at the desired
+/// velocity (`friction_velocity = "desired"`) θx meets it; θy does not.
 #[test]
 fn a_5_s_sine_with_larger_valves() {
-    let r = run(&spec(
-        ControllerKind::Diarc,
-        paper_sine(5.0),
-        plant("mhe4"),
-        30.0,
-    ));
+    let mut s = spec(ControllerKind::Diarc, paper_sine(5.0), plant("mhe4"), 30.0);
+    let r = run(&s);
     below("MHE4 e_F", r.indexes.e_f_deg, [0.35, 0.6]);
+    s.config.gains.friction_velocity = FrictionVelocity::Desired;
+    let r = run(&s);
+    below(
+        "MHE4 e_F, desired friction",
+        r.indexes.e_f_deg,
+        [0.2261, 0.5],
+    );
 }

@@ -60,6 +60,23 @@ pub struct Gains {
     pub gamma_dc1: [f64; 2],
     /// Bound of |d̂c1|, N·m.
     pub dc1_max_n_m: f64,
+    /// The velocity the nominal friction of the model compensation is
+    /// taken at (optional key, default `measured`, the paper's choice).
+    #[serde(default)]
+    pub friction_velocity: FrictionVelocity,
+}
+
+/// Where the model compensation evaluates the nominal friction F_f0(x, ẋ, p).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FrictionVelocity {
+    /// At the filtered, measured θ̇: the paper's (42).
+    #[default]
+    Measured,
+    /// At the reference's θ̇_d (Yao's desired compensation): the friction's
+    /// sign then flips with the trajectory, not with the noisy and lagging
+    /// velocity estimate. The estimator still sees the measured velocity.
+    Desired,
 }
 
 /// DIARC's composite-error estimator (14)–(31), with Remark 3's gate (63).
@@ -256,5 +273,43 @@ impl ControllerConfig {
         positive("posture.omega_rad_s".into(), self.posture.omega_rad_s)?;
         positive("posture.damping".into(), self.posture.damping)?;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+
+    fn edited(from: &str, to: &str) -> Result<ControllerConfig, ConfigError> {
+        assert!(DEFAULT_CONFIG_TOML.contains(from), "{from}");
+        ControllerConfig::from_toml(&DEFAULT_CONFIG_TOML.replacen(from, to, 1), "test.toml")
+    }
+
+    #[test]
+    fn unknown_keys_and_invalid_values_are_refused_by_name() {
+        let e = edited("eps2 = 0.03", "eps2 = 0.03\nesp2 = 1.0").unwrap_err();
+        assert!(e.to_string().contains("esp2"), "{e}");
+        let e = edited("weights = [1.0,", "weights = [-1.0,").unwrap_err();
+        assert!(e.to_string().contains("diarc.weights[0]"), "{e}");
+        let e = edited("forgetting = [0.1,", "forgetting = [-0.1,").unwrap_err();
+        assert!(e.to_string().contains("diarc.forgetting[0]"), "{e}");
+        let e = edited("kc = [80.0,", "kc = [0.0,").unwrap_err();
+        assert!(
+            e.to_string().starts_with("test.toml: gains.kc[0] = 0"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn the_friction_velocity_is_measured_unless_asked_and_checked() {
+        let paper = ControllerConfig::paper().unwrap();
+        assert_eq!(paper.gains.friction_velocity, FrictionVelocity::Measured);
+        let absent = edited("friction_velocity = \"measured\"", "").unwrap();
+        assert_eq!(absent, paper);
+        let desired = edited("\"measured\"", "\"desired\"").unwrap();
+        assert_eq!(desired.gains.friction_velocity, FrictionVelocity::Desired);
+        let e = edited("\"measured\"", "\"sideways\"").unwrap_err();
+        assert!(e.to_string().contains("sideways"), "{e}");
     }
 }

@@ -10,7 +10,7 @@
 
 use nalgebra::{Matrix3, Vector2, Vector3};
 
-use crate::control::config::{ControllerConfig, ControllerKind};
+use crate::control::config::{ControllerConfig, ControllerKind, FrictionVelocity};
 use crate::control::estimator::CompositeEstimator;
 use crate::control::model::{Beta, N_BETA, NominalModel};
 use crate::control::posture::{Posture, PostureEstimator};
@@ -160,17 +160,21 @@ impl Controller {
                     .clamp(-g.dc1_max_n_m, g.dc1_max_n_m);
             }
         }
+        let friction = match g.friction_velocity {
+            FrictionVelocity::Measured => terms.friction,
+            FrictionVelocity::Desired => {
+                self.model
+                    .friction_torque(&terms, &reference.theta_dot, p_pa)
+            }
+        };
         let k2 = Vector2::new(g.k2[0], g.k2[1]);
         let k2s = Vector2::new(g.k2s[0], g.k2s[1]);
         let robust = Vector2::from_fn(|k, _| k2s[k] * (z2[k] / g.eps2).tanh());
-        let tau_d = terms.m * theta_r_ddot
-            + terms.c * theta_r_dot
-            + terms.g
-            + terms.friction
-            + terms.phi * beta
-            - self.dc1
-            - k2.component_mul(&z2)
-            - robust;
+        let tau_d =
+            terms.m * theta_r_ddot + terms.c * theta_r_dot + terms.g + friction + terms.phi * beta
+                - self.dc1
+                - k2.component_mul(&z2)
+                - robust;
         // (43): pseudo-inverse plus the null-space pressure.
         let f_t = terms.f_t;
         let a = &self.config.allocation;

@@ -76,6 +76,19 @@ impl NominalModel {
         &self.kinematics
     }
 
+    /// The nominal friction torque Jᵀ F_f0 at the posture of `terms` but
+    /// at rate `theta_dot` (the desired compensation), N·m.
+    pub fn friction_torque(
+        &self,
+        terms: &Terms,
+        theta_dot: &Vector2<f64>,
+        p_pa: &Vector3<f64>,
+    ) -> Vector2<f64> {
+        let x_dot = terms.j * theta_dot;
+        let m = &self.muscle;
+        terms.j.transpose() * Vector3::from_fn(|i, _| m.friction_n(x_dot[i], p_pa[i]))
+    }
+
     /// All terms at posture θ, rate θ̇ and gauge pressures p.
     pub fn terms(
         &self,
