@@ -226,8 +226,9 @@ fn fd_length(len: usize) -> (u32, u8) {
 /// leading zero bits leave it at 0, so the word is taken padded with zeros
 /// to whole bytes at its top.
 fn crc15_word(word: u128, len: u32) -> u16 {
-    (0..len.div_ceil(8)).rev().fold(0, |crc, k| {
-        let byte = (word >> (8 * k)) as u8;
+    let bytes = word.to_be_bytes();
+    let first = bytes.len() - len.div_ceil(8).min(16) as usize;
+    bytes[first..].iter().fold(0, |crc, &byte| {
         ((crc << 8) & 0x7FFF) ^ CRC15_TABLE[usize::from(((crc >> 7) as u8) ^ byte)]
     })
 }
@@ -271,8 +272,9 @@ fn stuff_bits(word: u128, len: u32) -> u32 {
         stuff += u32::from(stuffer.push((word >> i) & 1 == 1));
     }
     let mut state = stuffer.index();
-    for k in (0..len / 8).rev() {
-        let entry = STUFF_TABLE[state][usize::from((word >> (8 * k)) as u8)];
+    let bytes = word.to_be_bytes();
+    for &byte in &bytes[bytes.len() - (len / 8).min(16) as usize..] {
+        let entry = STUFF_TABLE[state][usize::from(byte)];
         stuff += u32::from(entry >> 4);
         state = usize::from(entry & 0x0F);
     }
