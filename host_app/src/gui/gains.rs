@@ -2,7 +2,7 @@
 
 use egui::{Color32, RichText};
 
-use crate::control::config::ControllerConfig;
+use crate::control::config::{ControllerConfig, FrictionVelocity};
 
 /// The fields the editor shows: label and the configuration key.
 pub const GAIN_FIELDS: [(&str, &str); 15] = [
@@ -58,6 +58,8 @@ pub fn validate(config: &ControllerConfig) -> Result<ControllerConfig, String> {
 pub struct GainsEditor {
     base: ControllerConfig,
     texts: Vec<String>,
+    /// `gains.friction_velocity` is `desired`.
+    desired_friction: bool,
     /// Why the last Apply was refused.
     pub error: Option<String>,
     applied: bool,
@@ -69,6 +71,7 @@ impl GainsEditor {
         let mut e = Self {
             base: config.clone(),
             texts: Vec::new(),
+            desired_friction: false,
             error: None,
             applied: false,
         };
@@ -82,6 +85,7 @@ impl GainsEditor {
             .iter()
             .map(|(_, key)| slot(&mut c, key).map_or(String::new(), |v| format!("{v}")))
             .collect();
+        self.desired_friction = config.gains.friction_velocity == FrictionVelocity::Desired;
         self.base = config.clone();
     }
 
@@ -104,6 +108,11 @@ impl GainsEditor {
                 *s = v;
             }
         }
+        c.gains.friction_velocity = if self.desired_friction {
+            FrictionVelocity::Desired
+        } else {
+            FrictionVelocity::Measured
+        };
         validate(&c)
     }
 
@@ -123,6 +132,19 @@ impl GainsEditor {
                     ui.end_row();
                 }
             });
+        if ui
+            .checkbox(
+                &mut self.desired_friction,
+                "model friction at the desired velocity",
+            )
+            .on_hover_text(
+                "The model compensation's friction at the desired velocity instead of the \
+                 measured one (gains.friction_velocity = \"desired\")",
+            )
+            .changed()
+        {
+            self.applied = false;
+        }
         let mut accepted = None;
         ui.horizontal(|ui| {
             if ui
@@ -182,5 +204,19 @@ mod tests {
         assert!(e.parse().unwrap_err().contains("not a number"));
         e.texts[2] = "NaN".to_owned();
         assert!(e.parse().is_err());
+    }
+
+    #[test]
+    fn the_friction_box_sets_the_friction_velocity_both_ways() {
+        let paper = ControllerConfig::paper().unwrap();
+        let mut e = GainsEditor::new(&paper);
+        assert!(!e.desired_friction);
+        e.desired_friction = true;
+        let desired = e.parse().unwrap();
+        assert_eq!(desired.gains.friction_velocity, FrictionVelocity::Desired);
+        let mut shown = GainsEditor::new(&desired);
+        assert!(shown.desired_friction);
+        shown.desired_friction = false;
+        assert_eq!(shown.parse().unwrap(), paper);
     }
 }
