@@ -84,9 +84,18 @@ impl NominalModel {
         theta_dot: &Vector2<f64>,
         p_pa: &Vector3<f64>,
     ) -> Vector2<f64> {
-        let x_dot = terms.j * theta_dot;
+        self.friction_at(&terms.j, &(terms.j * theta_dot), p_pa)
+    }
+
+    /// Jᵀ F_f0(ẋ, p) for the Jacobian `j` and contraction rates `x_dot`.
+    fn friction_at(
+        &self,
+        j: &Matrix3x2<f64>,
+        x_dot: &Vector3<f64>,
+        p_pa: &Vector3<f64>,
+    ) -> Vector2<f64> {
         let m = &self.muscle;
-        terms.j.transpose() * Vector3::from_fn(|i, _| m.friction_n(x_dot[i], p_pa[i]))
+        j.transpose() * Vector3::from_fn(|i, _| m.friction_n(x_dot[i], p_pa[i]))
     }
 
     /// All terms at posture θ, rate θ̇ and gauge pressures p.
@@ -102,7 +111,6 @@ impl NominalModel {
         let m = &self.muscle;
         let area = Vector3::from_fn(|i, _| m.area_m2(x[i]));
         let residual = Vector3::from_fn(|i, _| m.residual_force_n(x[i]));
-        let friction = Vector3::from_fn(|i, _| m.friction_n(x_dot[i], p_pa[i]));
         let sgn = Vector3::from_fn(|i, _| (x_dot[i] / self.stribeck_m_s).tanh());
         let col = |f: &dyn Fn(usize) -> f64| jt * Vector3::from_fn(|i, _| f(i));
         let mut phi = TaskRegressor::zeros();
@@ -138,7 +146,7 @@ impl NominalModel {
             g: self.body.gravity(theta),
             f_t: jt_diag(&jt, &area),
             g_t: jt * residual,
-            friction: jt * friction,
+            friction: self.friction_at(&j, &x_dot, p_pa),
             phi,
             phi_force,
             phi_area,
