@@ -21,7 +21,10 @@ fn main() {
         },
         trajectory: Trajectory::paper_sine(),
         duration_s,
-        plant: PlantFile::default_plant().unwrap(),
+        plant: match std::env::var("PLANT") {
+            Ok(path) => PlantFile::load(std::path::Path::new(&path)).unwrap(),
+            Err(_) => PlantFile::default_plant().unwrap(),
+        },
         sync_period_s: 0.002,
         max_missed: 10,
         trace_every: args.get(4).and_then(|e| e.parse().ok()).unwrap_or(100),

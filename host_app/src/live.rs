@@ -216,6 +216,9 @@ pub struct Snapshot {
     pub running: bool,
     /// Controller settings in force.
     pub config: ControllerConfig,
+    /// The prior box of β̂_t, [lower, upper] per coordinate, while a
+    /// controller is in place.
+    pub beta_bounds: Option<[[f64; 2]; 8]>,
     /// The built-in rig, if this is it.
     pub sim: Option<SimSnapshot>,
     /// The answer to the last command that was refused or failed.
@@ -893,6 +896,10 @@ impl LiveLoop {
             }),
             running: s.state() == SessionState::Running,
             config: self.config.clone(),
+            beta_bounds: s.controller().map(|c| {
+                let space = c.estimator().space();
+                std::array::from_fn(|i| [space.lower[i], space.upper[i]])
+            }),
             sim,
             message: self.message.clone(),
             recording: self.recording.clone(),
@@ -934,6 +941,7 @@ fn empty_snapshot(config: &ControllerConfig) -> Snapshot {
         run: None,
         running: false,
         config: config.clone(),
+        beta_bounds: None,
         sim: None,
         message: None,
         recording: None,

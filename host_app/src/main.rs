@@ -375,6 +375,16 @@ fn run_experiment(args: RunArgs, mut out: impl Write) -> anyhow::Result<()> {
             "missed_samples": result.missed_samples,
             "faults": result.faults,
             "sim_speed_x": result.sim_speed_x,
+            "beta_t_names": pamrig::control::parameters::BETA_NAMES,
+            "beta_t_units": pamrig::control::parameters::BETA_UNITS,
+            "beta_t_final": result.beta.last,
+            "beta_t_lower": result.beta.lower,
+            "beta_t_upper": result.beta.upper,
+            "beta_t_final_period_motion": result.beta.final_period_motion,
+            "beta_t_paper_names": pamrig::control::parameters::PAPER_NAMES,
+            "beta_t_paper_final": result.beta.paper,
+            "gate_open_fraction": result.beta.gate_open_fraction,
+            "beta_t_least_squares": result.beta.least_squares,
         });
         writeln!(out, "{v}")?;
     } else {

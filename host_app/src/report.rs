@@ -319,6 +319,7 @@ mod figures {
     use plotters::prelude::*;
 
     use super::{HashMap, Recording, ReportError};
+    use crate::control::parameters::{BETA_NAMES, BETA_UNITS};
 
     /// Longest series drawn; longer ones are thinned by a stride.
     const MAX_POINTS: usize = 6000;
@@ -470,16 +471,43 @@ mod figures {
                     .collect(),
             ),
         ];
+        // β̂_t in physical units; the prior's bounds dashed where the run
+        // recorded them (`beta_t_lower`, `beta_t_upper`).
+        let bound = |key: &str| -> Option<Vec<f64>> {
+            serde_json::from_str::<Vec<f64>>(rec.run.get(key)?)
+                .ok()
+                .filter(|v| v.len() == 8)
+        };
+        let (lower, upper) = (bound("beta_t_lower"), bound("beta_t_upper"));
+        let t_range = (
+            est.first().map_or(0.0, |e| e.t_s),
+            est.last().map_or(0.0, |e| e.t_s),
+        );
         let parameters = (0..8)
             .map(|k| {
-                panel(
-                    &format!("β{} estimate", k + 1),
-                    vec![series(
-                        &format!("β{}", k + 1),
-                        est.iter().map(|e| (e.t_s, e.beta_t[k])),
-                        false,
-                    )],
-                )
+                // Areas in cm², the rest in their own units.
+                let factor = if BETA_UNITS[k] == "m²" { 1e4 } else { 1.0 };
+                let unit = if BETA_UNITS[k] == "m²" {
+                    "cm²"
+                } else {
+                    BETA_UNITS[k]
+                };
+                let mut lines = vec![series(
+                    BETA_NAMES[k],
+                    est.iter().map(|e| (e.t_s, e.beta_t[k] * factor)),
+                    false,
+                )];
+                for (name, b) in [("lower bound", &lower), ("upper bound", &upper)] {
+                    if let Some(b) = b {
+                        let v = b[k] * factor;
+                        lines.push(series(
+                            name,
+                            [(t_range.0, v), (t_range.1, v)].into_iter(),
+                            true,
+                        ));
+                    }
+                }
+                panel(&format!("{} ({unit})", BETA_NAMES[k]), lines)
             })
             .collect();
         let t_of: HashMap<u64, f64> = post.iter().map(|p| (p.cycle, p.t_s)).collect();

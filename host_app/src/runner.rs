@@ -109,6 +109,30 @@ pub struct RunResult {
     pub aborted: Option<String>,
     /// Trace rows, if asked for.
     pub trace: Vec<TraceRow>,
+    /// What became of β̂_t.
+    pub beta: BetaSummary,
+}
+
+/// β̂_t at the end of a run (DIARC's estimate, or DARC's gradient law's).
+#[derive(Clone, Debug, PartialEq)]
+pub struct BetaSummary {
+    /// The last β̂_t, in the coordinates' units
+    /// ([`crate::control::parameters::BETA_NAMES`]).
+    pub last: [f64; 8],
+    /// The same as the paper's coefficients d_t0, a1, a2, b1, b2, af1, af2.
+    pub paper: [f64; 8],
+    /// The prior box's lower bounds.
+    pub lower: [f64; 8],
+    /// Its upper bounds.
+    pub upper: [f64; 8],
+    /// How far each component moved over the final period (max − min), as
+    /// a fraction of its bound range.
+    pub final_period_motion: [f64; 8],
+    /// DIARC: the fraction of samples in which the estimator moved β̂.
+    pub gate_open_fraction: Option<f64>,
+    /// Where the data alone put β_t at the end (the unconstrained
+    /// least-squares minimiser with the prior).
+    pub least_squares: [f64; 8],
 }
 
 /// Why a run could not start or go on.
@@ -155,6 +179,14 @@ pub fn metadata(spec: &RunSpec, plant_name: &str) -> BTreeMap<String, String> {
         toml::to_string(&spec.plant).unwrap_or_default(),
     );
     put("seed", spec.plant.seed.to_string());
+    let space = crate::control::parameters::ParameterSpace::for_model(
+        &spec.config.diarc,
+        &NominalModel::new(&spec.plant.nominal),
+    );
+    let list =
+        |v: &nalgebra::SVector<f64, 8>| serde_json::to_string(v.as_slice()).unwrap_or_default();
+    put("beta_t_lower", list(&space.lower));
+    put("beta_t_upper", list(&space.upper));
     put("pamrig_version", env!("CARGO_PKG_VERSION").to_owned());
     put(
         "protocol_version",
@@ -220,6 +252,10 @@ pub fn run_on(
     let mut cycles_run = 0u64;
     let mut trace = Vec::new();
     let mut aborted = None;
+    let final_samples = spec.trajectory.period_s().map_or(usize::MAX, |p| {
+        (p / spec.sync_period_s).round().max(1.0) as usize
+    });
+    let mut recent_beta: std::collections::VecDeque<[f64; 8]> = std::collections::VecDeque::new();
     for k in 0..cycles {
         let settling = k < settle_cycles;
         let t = (k as f64 - settle_cycles as f64) * spec.sync_period_s;
@@ -256,6 +292,10 @@ pub fn run_on(
         if !settling {
             indexes.push([out.z1.x, out.z1.y], duty);
             cycles_run += 1;
+            if recent_beta.len() == final_samples {
+                recent_beta.pop_front();
+            }
+            recent_beta.push_back(std::array::from_fn(|i| out.beta[i]));
         }
         if let Some(rec) = &record {
             record_cycle(
@@ -287,6 +327,7 @@ pub fn run_on(
             progress(k as f64 / cycles.max(1) as f64);
         }
     }
+    let beta = beta_summary(&session, &recent_beta);
     if session.state() == SessionState::Running {
         session.hold();
         session.shutdown()?;
@@ -310,7 +351,49 @@ pub fn run_on(
         frames: stats.frames_rx + stats.frames_tx,
         aborted,
         trace,
+        beta,
     })
+}
+
+/// β̂_t's last value and its motion over `recent` (the final period).
+fn beta_summary(session: &Session, recent: &std::collections::VecDeque<[f64; 8]>) -> BetaSummary {
+    let last = recent.back().copied().unwrap_or([0.0; 8]);
+    let Some(controller) = session.controller() else {
+        return BetaSummary {
+            last,
+            paper: last,
+            lower: [f64::NAN; 8],
+            upper: [f64::NAN; 8],
+            final_period_motion: [f64::NAN; 8],
+            gate_open_fraction: None,
+            least_squares: [f64::NAN; 8],
+        };
+    };
+    let estimator = controller.estimator();
+    let space = estimator.space();
+    let beta = nalgebra::SVector::<f64, 8>::from(last);
+    let final_period_motion = std::array::from_fn(|i| {
+        let (lo, hi) = recent
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), b| {
+                (lo.min(b[i]), hi.max(b[i]))
+            });
+        if recent.is_empty() {
+            0.0
+        } else {
+            (hi - lo) / (space.upper[i] - space.lower[i])
+        }
+    });
+    BetaSummary {
+        last,
+        paper: space.paper_coefficients(&beta),
+        lower: space.lower.into(),
+        upper: space.upper.into(),
+        final_period_motion,
+        gate_open_fraction: (controller.kind() == ControllerKind::Diarc)
+            .then(|| estimator.gate_open_fraction()),
+        least_squares: estimator.least_squares_beta().into(),
+    }
 }
 
 /// Writes one cycle's decoded topics; `/bus` every 50 cycles.

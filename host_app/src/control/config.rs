@@ -60,8 +60,8 @@ pub struct Gains {
     pub gamma_dc1: [f64; 2],
     /// Bound of |d̂c1|, N·m.
     pub dc1_max_n_m: f64,
-    /// The velocity the nominal friction of the model compensation is
-    /// taken at (optional key, default `measured`, the paper's choice).
+    /// The velocity the model compensation's friction, nominal and
+    /// learned, is taken at (optional key, default `desired`).
     #[serde(default)]
     pub friction_velocity: FrictionVelocity,
 }
@@ -71,44 +71,76 @@ pub struct Gains {
 #[serde(rename_all = "lowercase")]
 pub enum FrictionVelocity {
     /// At the filtered, measured θ̇: the paper's (42).
-    #[default]
     Measured,
     /// At the reference's θ̇_d (Yao's desired compensation): the friction's
     /// sign then flips with the trajectory, not with the noisy and lagging
     /// velocity estimate. The estimator still sees the measured velocity.
+    /// With the friction the estimator learns (two to four times the
+    /// nominal), the measured rate's sign makes the loop chatter at every
+    /// reversal; see the README.
+    #[default]
     Desired,
 }
 
 /// DIARC's composite-error estimator (14)–(31), with Remark 3's gate (63).
+///
+/// Every number is in physical units or derived from ones that are; see
+/// ARCHITECTURE.md ("The estimator's numbers") for the derivations.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DiarcEstimator {
-    /// Weights ω1, ω2, ω3 of the three prediction errors.
+    /// Weights ω1, ω2, ω3 of the three prediction errors (SI: 1/(N·m)²,
+    /// 1/N², 1/m⁴).
     pub weights: [f64; 3],
-    /// Forgetting factors α1, α2, α3, 1/s.
-    pub forgetting: [f64; 3],
+    /// Forgetting factor α of (24), the same for the three errors (Remark 3
+    /// ties the gate to the covariance bound only then), 1/s.
+    pub forgetting_per_s: f64,
     /// Corner χ of the filter H_f = χ/(s + χ), rad/s.
     pub filter_rad_s: f64,
-    /// Typical size of each parameter of β_t = [d_t0x, d_t0y, a1, a2, b1,
-    /// b2, af1, af2]: the estimator works on β_t / scale.
-    pub scale: [f64; 8],
-    /// γ1(0), the initial rate matrix (diagonal), in units of `scale`.
-    pub gamma0: [f64; 8],
-    /// Bound ρ_M on λmax(γ1): forgetting is suspended beyond it.
-    pub gamma_max: f64,
-    /// β_t(0).
-    pub beta0: [f64; 8],
-    /// Lower bounds of β_t.
-    pub beta_min: [f64; 8],
-    /// Upper bounds of β_t.
-    pub beta_max: [f64; 8],
-    /// Rate limit of (11) on ‖dβ̂/dt‖.
-    pub beta_rate_max: f64,
-    /// Window T of the excitation gate (63), s.
+    /// The prior: the box β_t lives in.
+    pub prior: EstimatorPrior,
+    /// ρ_M: bound on λmax(γ1) in prior units (a coordinate's half-width is
+    /// one unit). γ1(0) = ρ_M I, and the prior's information 1/ρ_M is never
+    /// forgotten, so λmax(γ1) ≤ ρ_M always.
+    pub covariance_max: f64,
+    /// Rate limit (11): the estimate crosses its prior box, side to side,
+    /// in no less than this time, s.
+    pub sweep_time_s: f64,
+    /// Window T of the excitation condition (63), s. Its threshold
+    /// k_p = e^{αT}/ρ_M follows from ρ_M (Remark 3).
     pub excitation_window_s: f64,
-    /// k_p of (63): the estimate moves only after a window whose weighted
-    /// information matrix has its smallest eigenvalue above this.
-    pub excitation_min: f64,
+    /// Hold β̂_t at zero (the nominal model) while the estimator still runs
+    /// and reports: the baseline "DIARC without its indirect half".
+    #[serde(default)]
+    pub freeze: bool,
+}
+
+/// The prior of β_t: what the rig's corrections can be, in physical units.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EstimatorPrior {
+    /// |d_t0| per axis, N·m.
+    pub disturbance_n_m: f64,
+    /// |ΔA(x̄)|, m².
+    pub area_m2: f64,
+    /// |change of ΔA over h beyond proportion|, m².
+    pub area_shape_m2: f64,
+    /// |ΔF_r(x̄)|, N.
+    pub residual_force_n: f64,
+    /// |change of ΔF_r over h beyond proportion|, N.
+    pub residual_shape_n: f64,
+    /// The true Coulomb friction at (x̄, p̄) lies between these multiples of
+    /// the nominal one.
+    pub friction_factor: [f64; 2],
+    /// |change of the friction correction over h|, as a multiple of the
+    /// nominal Coulomb friction at p̄.
+    pub friction_shape_factor: f64,
+    /// h, the span of contraction over which the shapes are measured, m.
+    pub shape_span_m: f64,
+    /// p̄, the pressure at which the friction correction is measured, Pa gauge.
+    pub reference_pressure_pa: f64,
+    /// The friction columns take sgn(ẋ) as tanh(ẋ / this), m/s.
+    pub sign_velocity_m_s: f64,
 }
 
 /// DARC's gradient adaptation on the tracking error.
@@ -237,32 +269,41 @@ impl ControllerConfig {
         let d = &self.diarc;
         for i in 0..3 {
             non_negative(format!("diarc.weights[{i}]"), d.weights[i])?;
-            non_negative(format!("diarc.forgetting[{i}]"), d.forgetting[i])?;
         }
+        non_negative("diarc.forgetting_per_s".into(), d.forgetting_per_s)?;
         positive("diarc.filter_rad_s".into(), d.filter_rad_s)?;
-        for i in 0..8 {
-            positive(format!("diarc.gamma0[{i}]"), d.gamma0[i])?;
-            positive(format!("diarc.scale[{i}]"), d.scale[i])?;
-            let (lo, hi, b0) = (d.beta_min[i], d.beta_max[i], d.beta0[i]);
-            if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
-                return Err((
-                    format!("diarc.beta_max[{i}]"),
-                    hi,
-                    "must be finite and at least beta_min",
-                ));
-            }
-            if !(lo..=hi).contains(&b0) {
-                return Err((
-                    format!("diarc.beta0[{i}]"),
-                    b0,
-                    "must lie between beta_min and beta_max",
-                ));
-            }
-        }
-        positive("diarc.gamma_max".into(), d.gamma_max)?;
-        positive("diarc.beta_rate_max".into(), d.beta_rate_max)?;
+        positive("diarc.covariance_max".into(), d.covariance_max)?;
+        positive("diarc.sweep_time_s".into(), d.sweep_time_s)?;
         positive("diarc.excitation_window_s".into(), d.excitation_window_s)?;
-        non_negative("diarc.excitation_min".into(), d.excitation_min)?;
+        let pr = &d.prior;
+        for (key, v) in [
+            ("disturbance_n_m", pr.disturbance_n_m),
+            ("area_m2", pr.area_m2),
+            ("area_shape_m2", pr.area_shape_m2),
+            ("residual_force_n", pr.residual_force_n),
+            ("residual_shape_n", pr.residual_shape_n),
+            ("friction_shape_factor", pr.friction_shape_factor),
+            ("shape_span_m", pr.shape_span_m),
+            ("reference_pressure_pa", pr.reference_pressure_pa),
+            ("sign_velocity_m_s", pr.sign_velocity_m_s),
+        ] {
+            positive(format!("diarc.prior.{key}"), v)?;
+        }
+        let [lo, hi] = pr.friction_factor;
+        if !(lo.is_finite() && (0.0..=1.0).contains(&lo)) {
+            return Err((
+                "diarc.prior.friction_factor[0]".into(),
+                lo,
+                "must lie in [0, 1]: the nominal friction is inside the prior",
+            ));
+        }
+        if !(hi.is_finite() && hi >= 1.0) {
+            return Err((
+                "diarc.prior.friction_factor[1]".into(),
+                hi,
+                "must be at least 1: the nominal friction is inside the prior",
+            ));
+        }
         for i in 0..6 {
             non_negative(format!("darc.gamma[{i}]"), self.darc.gamma[i])?;
         }
@@ -292,8 +333,15 @@ mod tests {
         assert!(e.to_string().contains("esp2"), "{e}");
         let e = edited("weights = [1.0,", "weights = [-1.0,").unwrap_err();
         assert!(e.to_string().contains("diarc.weights[0]"), "{e}");
-        let e = edited("forgetting = [0.1,", "forgetting = [-0.1,").unwrap_err();
-        assert!(e.to_string().contains("diarc.forgetting[0]"), "{e}");
+        let e = edited("forgetting_per_s = 0.1", "forgetting_per_s = -0.1").unwrap_err();
+        assert!(e.to_string().contains("diarc.forgetting_per_s"), "{e}");
+        let e = edited("friction_factor = [0.5,", "friction_factor = [1.5,").unwrap_err();
+        assert!(
+            e.to_string().contains("diarc.prior.friction_factor[0]"),
+            "{e}"
+        );
+        let e = edited("sweep_time_s", "sweep_time").unwrap_err();
+        assert!(e.to_string().contains("sweep_time"), "{e}");
         let e = edited("kc = [80.0,", "kc = [0.0,").unwrap_err();
         assert!(
             e.to_string().starts_with("test.toml: gains.kc[0] = 0"),
@@ -302,14 +350,14 @@ mod tests {
     }
 
     #[test]
-    fn the_friction_velocity_is_measured_unless_asked_and_checked() {
+    fn the_friction_velocity_is_desired_unless_asked_and_checked() {
         let paper = ControllerConfig::paper().unwrap();
-        assert_eq!(paper.gains.friction_velocity, FrictionVelocity::Measured);
-        let absent = edited("friction_velocity = \"measured\"", "").unwrap();
+        assert_eq!(paper.gains.friction_velocity, FrictionVelocity::Desired);
+        let absent = edited("friction_velocity = \"desired\"", "").unwrap();
         assert_eq!(absent, paper);
-        let desired = edited("\"measured\"", "\"desired\"").unwrap();
-        assert_eq!(desired.gains.friction_velocity, FrictionVelocity::Desired);
-        let e = edited("\"measured\"", "\"sideways\"").unwrap_err();
+        let measured = edited("\"desired\"", "\"measured\"").unwrap();
+        assert_eq!(measured.gains.friction_velocity, FrictionVelocity::Measured);
+        let e = edited("\"desired\"", "\"sideways\"").unwrap_err();
         assert!(e.to_string().contains("sideways"), "{e}");
     }
 }

@@ -13,6 +13,7 @@ use nalgebra::{Matrix3, Vector2, Vector3};
 use crate::control::config::{ControllerConfig, ControllerKind, FrictionVelocity};
 use crate::control::estimator::CompositeEstimator;
 use crate::control::model::{Beta, N_BETA, NominalModel};
+use crate::control::parameters::ParameterSpace;
 use crate::control::posture::{Posture, PostureEstimator};
 use crate::control::trajectory::Reference;
 
@@ -70,6 +71,8 @@ impl Controller {
         model: NominalModel,
         supply_pa: f64,
     ) -> Self {
+        let space = ParameterSpace::for_model(&config.diarc, &model);
+        let model = model.with_basis(space.basis);
         let posture = PostureEstimator::new(
             model.kinematics().clone(),
             config.posture.omega_rad_s,
@@ -78,7 +81,7 @@ impl Controller {
         Self {
             kind,
             config: config.clone(),
-            estimator: CompositeEstimator::new(&config.diarc),
+            estimator: CompositeEstimator::new(&config.diarc, space),
             darc_beta: Beta::zeros(),
             model,
             posture,
@@ -106,6 +109,11 @@ impl Controller {
     /// with until the next run.
     pub fn set_config(&mut self, config: &ControllerConfig) {
         self.config = config.clone();
+    }
+
+    /// DIARC's estimator (DARC keeps one too, idle, for its box).
+    pub fn estimator(&self) -> &CompositeEstimator {
+        &self.estimator
     }
 
     /// Forward-kinematics failures so far.
@@ -143,11 +151,11 @@ impl Controller {
             ControllerKind::Darc => {
                 // Gradient law on the tracking error, β̂' = −Γ Φᵀ z2, on the six muscle parameters.
                 let grad = terms.phi.transpose() * z2;
-                let c = &self.config.diarc;
+                let space = self.estimator.space();
                 for k in 2..N_BETA {
                     let step = -self.config.darc.gamma[k - 2] * grad[k] * dt;
                     self.darc_beta[k] =
-                        (self.darc_beta[k] + step).clamp(c.beta_min[k], c.beta_max[k]);
+                        (self.darc_beta[k] + step).clamp(space.lower[k], space.upper[k]);
                 }
                 self.darc_beta
             }
@@ -160,18 +168,22 @@ impl Controller {
                     .clamp(-g.dc1_max_n_m, g.dc1_max_n_m);
             }
         }
-        let friction = match g.friction_velocity {
-            FrictionVelocity::Measured => terms.friction,
-            FrictionVelocity::Desired => {
+        // The friction, nominal and corrected, at the measured or the desired rate.
+        let (friction, correction) = match g.friction_velocity {
+            FrictionVelocity::Measured => (terms.friction, terms.phi * beta),
+            FrictionVelocity::Desired => (
                 self.model
-                    .friction_torque(&terms, &reference.theta_dot, p_pa)
-            }
+                    .friction_torque(&terms, &reference.theta_dot, p_pa),
+                self.model
+                    .regressor_at_rate(&terms, &reference.theta_dot, p_pa)
+                    * beta,
+            ),
         };
         let k2 = Vector2::new(g.k2[0], g.k2[1]);
         let k2s = Vector2::new(g.k2s[0], g.k2s[1]);
         let robust = Vector2::from_fn(|k, _| k2s[k] * (z2[k] / g.eps2).tanh());
         let tau_d =
-            terms.m * theta_r_ddot + terms.c * theta_r_dot + terms.g + friction + terms.phi * beta
+            terms.m * theta_r_ddot + terms.c * theta_r_dot + terms.g + friction + correction
                 - self.dc1
                 - k2.component_mul(&z2)
                 - robust;

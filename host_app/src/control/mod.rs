@@ -8,5 +8,6 @@ pub mod controller;
 pub mod estimator;
 pub mod indexes;
 pub mod model;
+pub mod parameters;
 pub mod posture;
 pub mod trajectory;

@@ -1,16 +1,17 @@
 //! The controller's nominal model of the rig: kinematics, rigid body, muscle forces, and the regressors of β_t.
 //!
-//! β_t = [d_t0x, d_t0y, a1, a2, b1, b2, af1, af2]: the constant task-space
-//! disturbance and the corrections ΔA = a1 x + a2 x², ΔF_r = b1 x + b2 x²
-//! and ΔF_f = (af1 x + af2 x²) p·sgn(ẋ) of (3)–(4), the rest fixed at the
-//! nominal model. With them (5) reads
-//! `M θ̈ + C θ̇ + G + Jᵀ F_f0 + Φ β_t = f_t p + g_t`.
+//! β_t holds the constant task-space disturbance d_t0 and the corrections
+//! ΔA, ΔF_r and ΔF_f of (3)–(4) in the centred basis of
+//! [`crate::control::parameters`]; the rest is fixed at the nominal model.
+//! With them (5) reads `M θ̈ + C θ̇ + G + Jᵀ F_f0 + Φ β_t = f_t p + g_t`.
 
 use nalgebra::{Matrix2, Matrix2x3, Matrix3x2, SMatrix, Vector2, Vector3};
 use pamrig_sim::dynamics::RigidBody;
 use pamrig_sim::kinematics::Kinematics;
 use pamrig_sim::muscle::MuscleModel;
-use pamrig_sim::params::Model;
+use pamrig_sim::params::{Friction, Model};
+
+use crate::control::parameters::Basis;
 
 /// Number of estimated parameters.
 pub const N_BETA: usize = 8;
@@ -57,7 +58,9 @@ pub struct NominalModel {
     kinematics: Kinematics,
     body: RigidBody,
     muscle: MuscleModel,
-    stribeck_m_s: f64,
+    friction: Friction,
+    bias_contraction_m: f64,
+    basis: Basis,
 }
 
 impl NominalModel {
@@ -67,8 +70,36 @@ impl NominalModel {
             kinematics: Kinematics::new(&model.geometry),
             body: RigidBody::new(&model.platform, &model.geometry),
             muscle: MuscleModel::new(&model.muscle, &model.friction),
-            stribeck_m_s: model.friction.stribeck_m_s,
+            friction: model.friction.clone(),
+            bias_contraction_m: model.geometry.bias_contraction_m,
+            basis: Basis {
+                contraction_m: model.geometry.bias_contraction_m,
+                span_m: 0.02,
+                pressure_pa: 150e3,
+                sign_velocity_m_s: model.friction.stribeck_m_s,
+            },
         }
+    }
+
+    /// The same model with the correction columns in `basis`.
+    pub fn with_basis(mut self, basis: Basis) -> Self {
+        self.basis = basis;
+        self
+    }
+
+    /// The basis of the correction columns.
+    pub fn basis(&self) -> &Basis {
+        &self.basis
+    }
+
+    /// The bias contraction x̄ of the geometry, m.
+    pub fn bias_contraction_m(&self) -> f64 {
+        self.bias_contraction_m
+    }
+
+    /// The nominal Coulomb friction of one muscle at gauge pressure `p_pa`, N.
+    pub fn coulomb_friction_n(&self, p_pa: f64) -> f64 {
+        self.friction.coulomb_n + self.friction.coulomb_per_pa * p_pa.max(0.0)
     }
 
     /// The kinematics.
@@ -98,6 +129,43 @@ impl NominalModel {
         j.transpose() * Vector3::from_fn(|i, _| m.friction_n(x_dot[i], p_pa[i]))
     }
 
+    /// Φ of `terms` with its friction columns taken at rate `theta_dot`
+    /// instead (the desired compensation).
+    pub fn regressor_at_rate(
+        &self,
+        terms: &Terms,
+        theta_dot: &Vector2<f64>,
+        p_pa: &Vector3<f64>,
+    ) -> TaskRegressor {
+        let mut phi = terms.phi;
+        let jt = terms.j.transpose();
+        self.set_friction_columns(&mut phi, &jt, &terms.x, &(terms.j * theta_dot), p_pa);
+        phi
+    }
+
+    /// The friction correction's columns of Φ: +Jᵀ ΔF_f per unit of each
+    /// coordinate.
+    fn set_friction_columns(
+        &self,
+        phi: &mut TaskRegressor,
+        jt: &Matrix2x3<f64>,
+        x: &Vector3<f64>,
+        x_dot: &Vector3<f64>,
+        p_pa: &Vector3<f64>,
+    ) {
+        let b = &self.basis;
+        let mut level = Vector3::zeros();
+        let mut shape = Vector3::zeros();
+        for i in 0..3 {
+            let (l, s) = b.level_shape(x[i]);
+            let sgn_p = (x_dot[i] / b.sign_velocity_m_s).tanh() * p_pa[i].max(0.0) / b.pressure_pa;
+            level[i] = l * sgn_p;
+            shape[i] = s * sgn_p;
+        }
+        phi.set_column(6, &(jt * level));
+        phi.set_column(7, &(jt * shape));
+    }
+
     /// All terms at posture θ, rate θ̇ and gauge pressures p.
     pub fn terms(
         &self,
@@ -111,31 +179,28 @@ impl NominalModel {
         let m = &self.muscle;
         let area = Vector3::from_fn(|i, _| m.area_m2(x[i]));
         let residual = Vector3::from_fn(|i, _| m.residual_force_n(x[i]));
-        let sgn = Vector3::from_fn(|i, _| (x_dot[i] / self.stribeck_m_s).tanh());
-        let col = |f: &dyn Fn(usize) -> f64| jt * Vector3::from_fn(|i, _| f(i));
+        let ls: [(f64, f64); 3] = std::array::from_fn(|i| self.basis.level_shape(x[i]));
+        // Forces per unit of each coordinate, muscle by muscle: ΔF_m0 enters
+        // (5) as −Jᵀ ΔF_m0.
+        let muscle_columns: [Vector3<f64>; 4] = [
+            Vector3::from_fn(|i, _| -ls[i].0 * p_pa[i]),
+            Vector3::from_fn(|i, _| -ls[i].1 * p_pa[i]),
+            Vector3::from_fn(|i, _| -ls[i].0),
+            Vector3::from_fn(|i, _| -ls[i].1),
+        ];
         let mut phi = TaskRegressor::zeros();
         phi[(0, 0)] = 1.0;
         phi[(1, 1)] = 1.0;
-        let columns = [
-            -col(&|i| x[i] * p_pa[i]),
-            -col(&|i| x[i] * x[i] * p_pa[i]),
-            -col(&|i| x[i]),
-            -col(&|i| x[i] * x[i]),
-            col(&|i| x[i] * p_pa[i] * sgn[i]),
-            col(&|i| x[i] * x[i] * p_pa[i] * sgn[i]),
-        ];
-        for (k, c) in columns.iter().enumerate() {
-            phi.set_column(k + 2, c);
-        }
         let mut phi_force = MuscleRegressor::zeros();
         let mut phi_area = MuscleRegressor::zeros();
+        for (k, f) in muscle_columns.iter().take(4).enumerate() {
+            phi.set_column(k + 2, &(jt * f));
+            phi_force.set_column(k + 2, &(-f));
+        }
+        self.set_friction_columns(&mut phi, &jt, &x, &x_dot, p_pa);
         for i in 0..3 {
-            phi_force[(i, 2)] = x[i] * p_pa[i];
-            phi_force[(i, 3)] = x[i] * x[i] * p_pa[i];
-            phi_force[(i, 4)] = x[i];
-            phi_force[(i, 5)] = x[i] * x[i];
-            phi_area[(i, 2)] = x[i];
-            phi_area[(i, 3)] = x[i] * x[i];
+            phi_area[(i, 2)] = ls[i].0;
+            phi_area[(i, 3)] = ls[i].1;
         }
         Terms {
             x,

@@ -584,13 +584,13 @@ impl eframe::App for PamrigApp {
             self.posture_ui(ui);
             ui.separator();
             self.plot_toolbar_ui(ui);
-            let scale = self.snapshot.config.diarc.scale;
+            let bounds = self.snapshot.beta_bounds;
             let dc2 = self.snapshot.builtin;
             self.plots.ui(
                 ui,
                 &self.history,
                 self.settings.window_s,
-                scale,
+                bounds,
                 dc2,
                 self.settings.plots_shown,
             );

@@ -3,6 +3,7 @@
 use egui::{Color32, Id};
 use egui_plot::{Legend, Line, Plot, PlotPoints};
 
+use crate::control::parameters::BETA_NAMES;
 use crate::gui::history::History;
 use crate::live::Row;
 
@@ -51,6 +52,41 @@ fn dashed(name: &str, color: Color32, value: impl Fn(&Row) -> f64 + 'static) -> 
     }
 }
 
+/// The β̂_t plots: which two coordinates, and the factor to the unit shown.
+struct BetaGroup {
+    id: &'static str,
+    title: &'static str,
+    first: usize,
+    factor: f64,
+}
+
+const BETA_GROUPS: [BetaGroup; 4] = [
+    BetaGroup {
+        id: "beta_disturbance",
+        title: "β_t: constant disturbance d_t0, N·m (dashed: the prior's bounds)",
+        first: 0,
+        factor: 1.0,
+    },
+    BetaGroup {
+        id: "beta_area",
+        title: "β_t: area correction ΔA at x̄ and its shape, cm²",
+        first: 2,
+        factor: 1e4,
+    },
+    BetaGroup {
+        id: "beta_residual",
+        title: "β_t: residual force correction ΔF_r at x̄ and its shape, N",
+        first: 4,
+        factor: 1.0,
+    },
+    BetaGroup {
+        id: "beta_friction",
+        title: "β_t: friction correction at (x̄, p̄) and its shape, N",
+        first: 6,
+        factor: 1.0,
+    },
+];
+
 /// The plots, by name in the toolbar, in the order drawn.
 pub const PLOT_NAMES: [&str; 7] = ["θ", "error", "d_c1", "d_c2", "β_t", "pressure", "duty"];
 
@@ -71,14 +107,15 @@ impl TimePlots {
         self.paused_at_s = paused.then_some(now_s);
     }
 
-    /// Every plot, stacked, `window_s` wide; `beta_scale` normalises β̂_t
-    /// and `dc2_reported` says whether the nodes' d̂c2 can be shown.
+    /// Every plot, stacked, `window_s` wide; `beta_bounds` are β̂_t's
+    /// prior box (drawn dashed when known) and `dc2_reported` says whether
+    /// the nodes' d̂c2 can be shown.
     pub fn ui(
         &mut self,
         ui: &mut egui::Ui,
         history: &History,
         window_s: f64,
-        beta_scale: [f64; 8],
+        beta_bounds: Option<[[f64; 2]; 8]>,
         dc2_reported: bool,
         shown: [bool; 7],
     ) {
@@ -131,18 +168,6 @@ impl TimePlots {
                     .collect(),
             ),
             (
-                "beta",
-                "parameter estimates β_t / scale",
-                ["d_t0x", "d_t0y", "a1", "a2", "b1", "b2", "af1", "af2"]
-                    .iter()
-                    .enumerate()
-                    .map(|(k, name)| {
-                        let s = beta_scale[k];
-                        series(name, BETA_COLORS[k], move |r| r.beta[k] / s)
-                    })
-                    .collect(),
-            ),
-            (
                 "pressure",
                 "p and p_d, kPa",
                 (0..3)
@@ -170,14 +195,47 @@ impl TimePlots {
                     .collect(),
             ),
         ];
-        let n_shown = shown.iter().filter(|s| **s).count().max(1);
+        // β̂_t in physical units, two coordinates a plot, each against its bounds.
+        let beta_index = PLOT_NAMES.iter().position(|n| *n == "β_t").unwrap_or(4);
+        let mut plots: Vec<(&str, String, Vec<Series>, bool)> = plots
+            .into_iter()
+            .enumerate()
+            .map(|(k, (id, title, lines))| {
+                let toggle = if k < beta_index { k } else { k + 1 };
+                (id, title.to_owned(), lines, shown[toggle])
+            })
+            .collect();
+        let beta_plots = BETA_GROUPS.iter().map(|g| {
+            let mut lines: Vec<Series> = (g.first..g.first + 2)
+                .map(|k| {
+                    let f = g.factor;
+                    series(BETA_NAMES[k], BETA_COLORS[k], move |r| r.beta[k] * f)
+                })
+                .collect();
+            if let Some(b) = beta_bounds {
+                for k in g.first..g.first + 2 {
+                    for (side, v) in ["min", "max"].iter().zip(b[k]) {
+                        let value = v * g.factor;
+                        lines.push(dashed(
+                            &format!("{} {side}", BETA_NAMES[k]),
+                            BETA_COLORS[k],
+                            move |_| value,
+                        ));
+                    }
+                }
+            }
+            (g.id, g.title.to_owned(), lines, shown[beta_index])
+        });
+        let tail = plots.split_off(beta_index);
+        plots.extend(beta_plots);
+        plots.extend(tail);
+        let n_shown = plots.iter().filter(|p| p.3).count().max(1);
         let height = ((ui.available_height() - 8.0) / n_shown as f32).max(130.0);
         let columns = ui.available_width().max(100.0) as usize;
         let group = Id::unique("time_plots");
         let plots = plots
             .into_iter()
-            .zip(shown)
-            .filter_map(|(p, s)| s.then_some(p));
+            .filter_map(|(id, title, lines, s)| s.then_some((id, title, lines)));
         egui::ScrollArea::vertical().show(ui, |ui| {
             for (id, title, lines) in plots {
                 ui.label(egui::RichText::new(title).small().strong());
