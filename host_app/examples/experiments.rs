@@ -27,7 +27,7 @@ fn main() {
         duration_s: 3.0,
     };
     let mut cases: Vec<(String, ControllerKind, Trajectory, PlantFile, f64)> = Vec::new();
-    for name in ["default", "variant_a", "variant_b"] {
+    for name in ["default", "variant_a", "variant_b", "high_friction"] {
         for kind in [ControllerKind::Diarc, ControllerKind::Darc] {
             cases.push((
                 format!("{name} sine 15 s"),
@@ -36,6 +36,9 @@ fn main() {
                 plant(name),
                 60.0,
             ));
+        }
+        if name == "high_friction" {
+            continue;
         }
         let mut low = plant(name);
         low.truth.air.supply_pa_gauge = 0.39e6;
@@ -71,12 +74,30 @@ fn main() {
     ));
     println!("| run | controller | L2[e] (°) | e_M (°) | e_F (°) | c_u | max p (kPa) |");
     println!("|---|---|---|---|---|---|---|");
-    for (what, kind, trajectory, plant, duration_s) in cases {
-        let spec = RunSpec::paper(kind, trajectory, plant, duration_s).unwrap();
+    // Each 15 s sine also with β̂ frozen at the nominal model: DIARC without its indirect
+    // half, which is also DARC without adaptation (the same controller).
+    let with_baselines = cases.into_iter().flat_map(|case| {
+        let baseline = case.1 == ControllerKind::Diarc
+            && case.0.contains("sine 15 s")
+            && !case.0.contains("MPa");
+        let mut off = RunSpec::paper(case.1, case.2.clone(), case.3.clone(), case.4).unwrap();
+        off.config.diarc.freeze = true;
+        let on = RunSpec::paper(case.1, case.2, case.3, case.4).unwrap();
+        let label = match case.1 {
+            ControllerKind::Diarc => "DIARC",
+            ControllerKind::Darc => "DARC",
+        };
+        let mut runs = vec![(case.0.clone(), label, on)];
+        if baseline {
+            runs.push((case.0, "β̂ frozen (= DARC without adaptation)", off));
+        }
+        runs
+    });
+    for (what, controller, spec) in with_baselines {
         let r = run_builtin(&spec, |_| {}).unwrap();
         let i = &r.indexes;
         println!(
-            "| {what} | {kind:?} | {:.4}, {:.4} | {:.4}, {:.4} | {:.4}, {:.4} | {:.2}, {:.2}, {:.2} | {:.0} |",
+            "| {what} | {controller} | {:.4}, {:.4} | {:.4}, {:.4} | {:.4}, {:.4} | {:.2}, {:.2}, {:.2} | {:.0} |",
             i.l2_e_deg[0],
             i.l2_e_deg[1],
             i.e_m_deg[0],

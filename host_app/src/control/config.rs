@@ -147,7 +147,9 @@ pub struct EstimatorPrior {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DarcAdaptation {
-    /// Adaptation rates over [a1, a2, b1, b2, af1, af2] (the paper's six);
+    /// Adaptation rates over β_t's six muscle coordinates (the paper's
+    /// a1 … af2, in the centred basis), in prior units: 1/(N·m·rad), the
+    /// estimate in half-widths of its prior box per N·m·rad of Φ_nᵀ z2.
     /// DARC leaves d_t0 to the fast adaptation d̂c1.
     pub gamma: [f64; 6],
 }

@@ -149,11 +149,15 @@ impl Controller {
                 self.estimator.beta()
             }
             ControllerKind::Darc => {
-                // Gradient law on the tracking error, β̂' = −Γ Φᵀ z2, on the six muscle parameters.
+                // Gradient law on the tracking error on the six muscle
+                // parameters, in prior units: ξ' = −γ Φ_nᵀ z2 with
+                // Φ_n = Φ diag(w), w the prior's half-widths, i.e.
+                // β̂' = −γ w² ∘ Φᵀ z2.
                 let grad = terms.phi.transpose() * z2;
                 let space = self.estimator.space();
+                let w = space.scale();
                 for k in 2..N_BETA {
-                    let step = -self.config.darc.gamma[k - 2] * grad[k] * dt;
+                    let step = -self.config.darc.gamma[k - 2] * w[k] * w[k] * grad[k] * dt;
                     self.darc_beta[k] =
                         (self.darc_beta[k] + step).clamp(space.lower[k], space.upper[k]);
                 }

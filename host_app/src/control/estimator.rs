@@ -204,6 +204,7 @@ impl CompositeEstimator {
         let y1 = self.tau_f - momentum_rate_f - self.known_f;
         self.last_y1 = y1;
         self.eta1 = (self.phi_f * self.beta_n - y1).norm();
+        self.updates += 1;
         let [w1, w2, w3] = self.weights;
         // A = Σ ωᵢ φᵢ φᵢᵀ (y2 = y3 = 0: the corrections are pulled to zero).
         let info = self.phi_f.tr_mul(&self.phi_f) * w1
@@ -214,7 +215,6 @@ impl CompositeEstimator {
         self.r_data += (info - self.r_data * self.alpha) * dt_s;
         self.b_data += (b - self.b_data * self.alpha) * dt_s;
         self.gate(&info, dt_s);
-        self.updates += 1;
         if self.freeze || self.excited_dims == 0 {
             return;
         }
@@ -498,9 +498,9 @@ mod tests {
         est.project(&r, &mut zeta);
         assert_eq!(zeta[2], 0.0, "the bound holds");
         // P2: β̃ᵀ (γ⁻¹ Proj(γσ) − σ) ≤ 0 for any β in the box.
-        for corner in [-1.0, 0.0, 1.0] {
+        for corner in [-1.0f64, 0.0, 1.0] {
             let mut truth = est.beta_n;
-            truth[2] = est.upper_n[2] * corner.min(1.0);
+            truth[2] = est.upper_n[2] * corner;
             truth[3] = 0.3 * corner;
             let tilde = est.beta_n - truth;
             let p2 = tilde.dot(&(r * zeta - sigma));

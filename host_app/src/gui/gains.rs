@@ -210,13 +210,13 @@ mod tests {
     fn the_friction_box_sets_the_friction_velocity_both_ways() {
         let paper = ControllerConfig::paper().unwrap();
         let mut e = GainsEditor::new(&paper);
-        assert!(!e.desired_friction);
-        e.desired_friction = true;
-        let desired = e.parse().unwrap();
-        assert_eq!(desired.gains.friction_velocity, FrictionVelocity::Desired);
-        let mut shown = GainsEditor::new(&desired);
-        assert!(shown.desired_friction);
-        shown.desired_friction = false;
+        assert!(e.desired_friction);
+        e.desired_friction = false;
+        let measured = e.parse().unwrap();
+        assert_eq!(measured.gains.friction_velocity, FrictionVelocity::Measured);
+        let mut shown = GainsEditor::new(&measured);
+        assert!(!shown.desired_friction);
+        shown.desired_friction = true;
         assert_eq!(shown.parse().unwrap(), paper);
     }
 }
