@@ -19,8 +19,8 @@ pub const GAIN_FIELDS: [(&str, &str); 15] = [
     ("p0 null space, Pa", "allocation.null_space_pa"),
     ("supply margin, Pa", "allocation.supply_margin_pa"),
     ("p_dot_dc filter, rad/s", "allocation.p_dot_filter_rad_s"),
-    ("DARC Γ a1", "darc.gamma[0]"),
-    ("DARC Γ b1", "darc.gamma[2]"),
+    ("DARC γ area level", "darc.gamma[0]"),
+    ("DARC γ residual level", "darc.gamma[2]"),
 ];
 
 /// The value of `key` in `config`.
