@@ -269,27 +269,32 @@ impl CompositeEstimator {
 
     /// (10) on the box, in the metric of γ1 = R⁻¹.
     fn project(&self, r: &Square, zeta: &mut Beta) {
+        let leaving = |i: usize, z: &Beta| {
+            (self.beta_n[i] >= self.upper_n[i] && z[i] > 0.0)
+                || (self.beta_n[i] <= self.lower_n[i] && z[i] < 0.0)
+        };
+        if !(0..N_BETA).any(|i| leaving(i, zeta)) {
+            return;
+        }
+        let Some(gamma) = r.cholesky().map(|c| c.inverse()) else {
+            *zeta = Beta::zeros();
+            return;
+        };
         let mut active = [false; N_BETA];
         // Each pass adds at least one active bound, so N_BETA passes suffice.
         for _ in 0..N_BETA {
             let mut added = false;
-            for i in 0..N_BETA {
-                let leaving = (self.beta_n[i] >= self.upper_n[i] && zeta[i] > 0.0)
-                    || (self.beta_n[i] <= self.lower_n[i] && zeta[i] < 0.0);
-                if leaving && !active[i] {
-                    active[i] = true;
+            for (i, a) in active.iter_mut().enumerate() {
+                if !*a && leaving(i, zeta) {
+                    *a = true;
                     added = true;
                 }
             }
             if !added {
                 return;
             }
-            let Some(gamma) = r.try_inverse() else {
-                *zeta = Beta::zeros();
-                return;
-            };
-            // γ1[S, S] embedded in the identity, so one fixed-size solve
-            // gives zero coefficients off the active set.
+            // γ1[S, S] embedded in the identity (still positive definite),
+            // so one fixed-size solve gives zero coefficients off the set.
             let g_ss = Square::from_fn(|a, b| {
                 if active[a] && active[b] {
                     gamma[(a, b)]
@@ -300,13 +305,13 @@ impl CompositeEstimator {
                 }
             });
             let z_s = Beta::from_fn(|a, _| if active[a] { zeta[a] } else { 0.0 });
-            let Some(coef) = g_ss.lu().solve(&z_s) else {
+            let Some(coef) = g_ss.cholesky().map(|c| c.solve(&z_s)) else {
                 *zeta = Beta::zeros();
                 return;
             };
             *zeta -= gamma * coef;
-            for j in 0..N_BETA {
-                if active[j] {
+            for (j, a) in active.iter().enumerate() {
+                if *a {
                     zeta[j] = 0.0;
                 }
             }
