@@ -184,3 +184,42 @@ fn invalid_gains_are_refused_and_valid_ones_applied_between_cycles() {
     assert_eq!(gains(&rig), (40.0, 40.0));
     assert_eq!(rig.ui.state().snapshot().state, SessionState::Running);
 }
+
+#[test]
+fn the_beta_plots_show_each_estimate_against_its_bounds() {
+    let mut rig = Rig::new();
+    rig.click("Start");
+    rig.run_s(20.0);
+    let bounds = rig.ui.state().snapshot().beta_bounds.unwrap();
+    let last = rig.ui.state().history().last().unwrap().beta;
+    for k in 0..8 {
+        assert!(
+            bounds[k][0] < 0.0 && 0.0 < bounds[k][1],
+            "{k}: {:?}",
+            bounds[k]
+        );
+        assert!(
+            bounds[k][0] <= last[k] && last[k] <= bounds[k][1],
+            "{k}: {} outside {:?}",
+            last[k],
+            bounds[k]
+        );
+    }
+    // The friction correction is on its way up: the truth has twice the nominal
+    // friction (+34 N at p̄); 17 s into the sine the estimate is at 13 N.
+    assert!(last[6] > 5.0, "friction level {} N", last[6]);
+    // Only the β_t plots, so they fill the window.
+    for name in ["θ", "error", "d_c1", "d_c2", "pressure", "duty"] {
+        // The toolbar's toggle is the last widget of that name (the node table has a "duty" column).
+        rig.ui.get_all_by_label(name).last().unwrap().click();
+        rig.frame();
+    }
+    for title in ["d_t0", "ΔA", "ΔF_r", "friction correction"] {
+        assert!(
+            rig.ui.query_all_by_label_contains(title).next().is_some(),
+            "no β_t plot titled {title}"
+        );
+    }
+    rig.ui
+        .snapshot_options("gui_beta_plots", &snapshot_options());
+}

@@ -69,19 +69,19 @@ const BETA_GROUPS: [BetaGroup; 4] = [
     },
     BetaGroup {
         id: "beta_area",
-        title: "β_t: area correction ΔA at x̄ and its shape, cm²",
+        title: "β_t: area correction ΔA at the bias contraction, and its shape, cm²",
         first: 2,
         factor: 1e4,
     },
     BetaGroup {
         id: "beta_residual",
-        title: "β_t: residual force correction ΔF_r at x̄ and its shape, N",
+        title: "β_t: residual force correction ΔF_r at the bias contraction, and its shape, N",
         first: 4,
         factor: 1.0,
     },
     BetaGroup {
         id: "beta_friction",
-        title: "β_t: friction correction at (x̄, p̄) and its shape, N",
+        title: "β_t: friction correction at the bias contraction and the reference pressure, and its shape, N",
         first: 6,
         factor: 1.0,
     },
@@ -214,13 +214,10 @@ impl TimePlots {
                 .collect();
             if let Some(b) = beta_bounds {
                 for k in g.first..g.first + 2 {
-                    for (side, v) in ["min", "max"].iter().zip(b[k]) {
+                    for v in b[k] {
                         let value = v * g.factor;
-                        lines.push(dashed(
-                            &format!("{} {side}", BETA_NAMES[k]),
-                            BETA_COLORS[k],
-                            move |_| value,
-                        ));
+                        // Named as the estimate, so the legend shows one entry for the three.
+                        lines.push(dashed(BETA_NAMES[k], BETA_COLORS[k], move |_| value));
                     }
                 }
             }
