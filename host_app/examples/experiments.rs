@@ -80,7 +80,7 @@ fn main() {
         let baseline = case.1 == ControllerKind::Diarc
             && case.0.contains("sine 15 s")
             && !case.0.contains("MPa");
-        let mut off = RunSpec::paper(case.1, case.2.clone(), case.3.clone(), case.4).unwrap();
+        let mut off = RunSpec::paper(case.1, case.2, case.3.clone(), case.4).unwrap();
         off.config.diarc.freeze = true;
         let on = RunSpec::paper(case.1, case.2, case.3, case.4).unwrap();
         let label = match case.1 {
