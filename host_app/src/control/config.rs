@@ -335,7 +335,7 @@ mod tests {
         assert!(e.to_string().contains("esp2"), "{e}");
         let e = edited("weights = [1.0,", "weights = [-1.0,").unwrap_err();
         assert!(e.to_string().contains("diarc.weights[0]"), "{e}");
-        let e = edited("forgetting_per_s = 0.1", "forgetting_per_s = -0.1").unwrap_err();
+        let e = edited("forgetting_per_s = 0.05", "forgetting_per_s = -0.05").unwrap_err();
         assert!(e.to_string().contains("diarc.forgetting_per_s"), "{e}");
         let e = edited("friction_factor = [0.5,", "friction_factor = [1.5,").unwrap_err();
         assert!(
