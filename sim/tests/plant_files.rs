@@ -37,6 +37,7 @@ fn every_shipped_plant_file_loads() {
         [
             "default.toml",
             "dither.toml",
+            "high_friction.toml",
             "low_supply.toml",
             "mhe4.toml",
             "variant_a.toml",
