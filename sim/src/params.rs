@@ -525,6 +525,20 @@ impl Checker<'_> {
     }
 }
 
+impl Model {
+    /// Checks every value against its physical range as a plant file's
+    /// `[nominal]` is checked, naming keys under `prefix` (e.g. `model` gives
+    /// `model.platform.mass_kg`); `path` names the file in the error.
+    pub fn check(&self, prefix: &str, path: &str) -> Result<(), PlantFileError> {
+        let mut checker = Checker { path, error: None };
+        checker.model(prefix, self);
+        match checker.error {
+            Some(e) => Err(e),
+            None => Ok(()),
+        }
+    }
+}
+
 impl PlantFile {
     /// Parses and checks a plant file; `path` names it in errors.
     pub fn from_toml(text: &str, path: &str) -> Result<Self, PlantFileError> {

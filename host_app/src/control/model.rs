@@ -56,19 +56,56 @@ pub struct Terms {
 pub struct NominalModel {
     kinematics: Kinematics,
     body: RigidBody,
-    muscle: MuscleModel,
+    /// Muscles 1–3: each its own static force, one friction for all three.
+    muscles: [MuscleModel; 3],
     stribeck_m_s: f64,
 }
 
+/// One muscle's deviation from the model's muscle, in the parameterisation
+/// of the truth plant's `[truth.errors]`: `A_i = g A + ΔA`,
+/// `F_r,i = g F_r + ΔF_r` (see [`MuscleModel::with_errors`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct MuscleCorrection {
+    /// Gain g on the static force A(x) p + F_r(x).
+    pub force_gain: f64,
+    /// Extra area ΔA(x), cubic coefficients, m².
+    pub area_m2: [f64; 4],
+    /// Extra residual force ΔF_r(x), cubic coefficients, N.
+    pub residual_force_n: [f64; 4],
+}
+
+impl MuscleCorrection {
+    /// No correction: the model's muscle as it is.
+    pub const NONE: Self = Self {
+        force_gain: 1.0,
+        area_m2: [0.0; 4],
+        residual_force_n: [0.0; 4],
+    };
+}
+
 impl NominalModel {
-    /// From the `[nominal]` part of a plant file.
+    /// From the `[nominal]` part of a plant file: the same muscle three times.
     pub fn new(model: &Model) -> Self {
+        Self::with_corrections(model, &[MuscleCorrection::NONE; 3])
+    }
+
+    /// From a model and a force correction per muscle (a calibration).
+    pub fn with_corrections(model: &Model, corrections: &[MuscleCorrection; 3]) -> Self {
+        let base = MuscleModel::new(&model.muscle, &model.friction);
         Self {
             kinematics: Kinematics::new(&model.geometry),
             body: RigidBody::new(&model.platform, &model.geometry),
-            muscle: MuscleModel::new(&model.muscle, &model.friction),
+            muscles: corrections.each_ref().map(|c| {
+                base.clone()
+                    .with_errors(c.force_gain, &c.area_m2, &c.residual_force_n)
+            }),
             stribeck_m_s: model.friction.stribeck_m_s,
         }
+    }
+
+    /// The three muscles' models.
+    pub fn muscles(&self) -> &[MuscleModel; 3] {
+        &self.muscles
     }
 
     /// The kinematics.
@@ -94,8 +131,8 @@ impl NominalModel {
         x_dot: &Vector3<f64>,
         p_pa: &Vector3<f64>,
     ) -> Vector2<f64> {
-        let m = &self.muscle;
-        j.transpose() * Vector3::from_fn(|i, _| m.friction_n(x_dot[i], p_pa[i]))
+        let m = &self.muscles;
+        j.transpose() * Vector3::from_fn(|i, _| m[i].friction_n(x_dot[i], p_pa[i]))
     }
 
     /// All terms at posture θ, rate θ̇ and gauge pressures p.
@@ -108,9 +145,9 @@ impl NominalModel {
         let (x, j) = self.kinematics.contractions_and_jacobian(theta);
         let x_dot = j * theta_dot;
         let jt = j.transpose();
-        let m = &self.muscle;
-        let area = Vector3::from_fn(|i, _| m.area_m2(x[i]));
-        let residual = Vector3::from_fn(|i, _| m.residual_force_n(x[i]));
+        let m = &self.muscles;
+        let area = Vector3::from_fn(|i, _| m[i].area_m2(x[i]));
+        let residual = Vector3::from_fn(|i, _| m[i].residual_force_n(x[i]));
         let sgn = Vector3::from_fn(|i, _| (x_dot[i] / self.stribeck_m_s).tanh());
         let col = |f: &dyn Fn(usize) -> f64| jt * Vector3::from_fn(|i, _| f(i));
         let mut phi = TaskRegressor::zeros();
