@@ -54,6 +54,7 @@ fn closed_loop(c: &mut Criterion) {
             trajectory: Trajectory::paper_sine(),
             duration_s: 1.0,
             plant,
+            nominal: None,
             sync_period_s: 0.002,
             max_missed: 10,
             trace_every: 0,

@@ -22,6 +22,7 @@ fn main() {
         trajectory: Trajectory::paper_sine(),
         duration_s,
         plant: PlantFile::default_plant().unwrap(),
+        nominal: None,
         sync_period_s: 0.002,
         max_missed: 10,
         trace_every: args.get(4).and_then(|e| e.parse().ok()).unwrap_or(100),

@@ -6,11 +6,13 @@
 //! runner, the GUI's control loop (`live`) and the GUI (`gui`).
 
 pub mod busload_report;
+pub mod calibrate;
 pub mod candump;
 pub mod control;
 pub mod decode;
 pub mod gui;
 pub mod live;
+pub mod nominal_file;
 pub mod record;
 pub mod replay;
 pub mod report;

@@ -23,6 +23,10 @@ enum Command {
     /// Run a closed-loop experiment (the built-in simulated rig unless --can)
     /// and print the paper's Table I indexes.
     Run(RunArgs),
+    /// Calibrate the nominal model: drive the rig through held postures and
+    /// ramps, fit each muscle's force, the friction and the gravity torque
+    /// from the measured lengths and pressures, write a nominal-model file.
+    Calibrate(pamrig_calibrate_args::CalibrateArgs),
     /// Decode candump output (log form `candump -L` or the default form) read
     /// from stdin, one message per line. Bad lines are reported and skipped.
     Decode {
@@ -97,6 +101,10 @@ struct RunArgs {
     /// Controller configuration file.
     #[arg(long, value_name = "FILE")]
     config: Option<std::path::PathBuf>,
+    /// Nominal-model file (`pamrig calibrate`) for the controller, in place
+    /// of the plant file's [nominal].
+    #[arg(long, value_name = "FILE")]
+    nominal: Option<std::path::PathBuf>,
     /// Supply pressure of the rig, MPa gauge.
     #[arg(long, value_name = "P")]
     supply_mpa: Option<f64>,
@@ -131,6 +139,7 @@ enum TrajectoryArg {
     Varying,
 }
 
+mod pamrig_calibrate_args;
 mod pamrig_gui_args;
 
 fn main() -> ExitCode {
@@ -159,6 +168,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         None => pamrig_gui_args::run(pamrig_gui_args::GuiArgs::default()),
         Some(Command::Gui(args)) => pamrig_gui_args::run(args),
         Some(Command::Run(args)) => run_experiment(args, stdout),
+        Some(Command::Calibrate(args)) => pamrig_calibrate_args::run(args, stdout),
         Some(Command::Report(args)) => Ok(pamrig::report::run(&args, BufWriter::new(stdout))?),
         Some(Command::Replay(args)) => {
             let summary = pamrig::replay::run(&args, BufWriter::new(stdout))?;
@@ -229,12 +239,19 @@ fn run_experiment(args: RunArgs, mut out: impl Write) -> anyhow::Result<()> {
         Some(path) => PlantFile::load(path)?,
         None => PlantFile::default_plant()?,
     };
+    let mut nominal = match &args.nominal {
+        Some(path) => Some(pamrig::nominal_file::NominalFile::load(path)?),
+        None => None,
+    };
     if let Some(mpa) = args.supply_mpa {
         if !(mpa.is_finite() && mpa > 0.0 && mpa <= 1.0) {
             anyhow::bail!("--supply-mpa must be in (0, 1], got {mpa}");
         }
         plant.truth.air.supply_pa_gauge = mpa * 1e6;
         plant.nominal.air.supply_pa_gauge = mpa * 1e6;
+        if let Some(n) = &mut nominal {
+            n.model.air.supply_pa_gauge = mpa * 1e6;
+        }
     }
     if let Some(at_s) = args.dither_at_s {
         let dither = FaultSpec::LengthDither {
@@ -296,6 +313,7 @@ fn run_experiment(args: RunArgs, mut out: impl Write) -> anyhow::Result<()> {
         trajectory,
         duration_s: args.duration_s,
         plant,
+        nominal,
         sync_period_s: args.sync_period_ms * 1e-3,
         max_missed: 10,
         trace_every: 0,

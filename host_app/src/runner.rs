@@ -12,6 +12,7 @@ use crate::control::controller::Controller;
 use crate::control::indexes::{IndexAccumulator, Indexes};
 use crate::control::model::NominalModel;
 use crate::control::trajectory::{Reference, Trajectory};
+use crate::nominal_file::NominalFile;
 use crate::record::{BusStatus, Estimates, LogClock, NodeStatus, Nodes, Posture, RecordHandle};
 use crate::session::{
     BuiltinRig, FrameTap, Link, Session, SessionError, SessionState, Supervision,
@@ -31,6 +32,8 @@ pub struct RunSpec {
     pub duration_s: f64,
     /// The rig.
     pub plant: PlantFile,
+    /// The controller's nominal model, if not the plant file's `[nominal]`.
+    pub nominal: Option<NominalFile>,
     /// SYNC period, s (default 2 ms).
     pub sync_period_s: f64,
     /// Consecutive missed samples of one node that stop the run.
@@ -57,6 +60,7 @@ impl RunSpec {
             trajectory,
             duration_s,
             plant,
+            nominal: None,
             sync_period_s: 0.002,
             max_missed: 10,
             trace_every: 0,
@@ -154,6 +158,13 @@ pub fn metadata(spec: &RunSpec, plant_name: &str) -> BTreeMap<String, String> {
         "plant_toml",
         toml::to_string(&spec.plant).unwrap_or_default(),
     );
+    put(
+        "nominal_toml",
+        spec.nominal
+            .as_ref()
+            .and_then(|n| n.to_toml().ok())
+            .unwrap_or_default(),
+    );
     put("seed", spec.plant.seed.to_string());
     put("pamrig_version", env!("CARGO_PKG_VERSION").to_owned());
     put(
@@ -197,12 +208,18 @@ pub fn run_on(
     session.start()?;
     // The first cycle after Start brings the first samples.
     session.cycle(None)?;
-    let nominal = NominalModel::new(&spec.plant.nominal);
+    let (nominal, supply_pa) = match &spec.nominal {
+        Some(file) => (file.nominal_model(), file.model.air.supply_pa_gauge),
+        None => (
+            NominalModel::new(&spec.plant.nominal),
+            spec.plant.nominal.air.supply_pa_gauge,
+        ),
+    };
     session.run(Controller::new(
         spec.controller,
         &spec.config,
         nominal,
-        spec.plant.nominal.air.supply_pa_gauge,
+        supply_pa,
     ));
 
     let mut indexes = IndexAccumulator::new(spec.sync_period_s, spec.trajectory.period_s());

@@ -164,6 +164,7 @@ fn the_same_seed_gives_the_same_run() {
         },
         duration_s: 1.0,
         plant: plant(),
+        nominal: None,
         sync_period_s: 0.002,
         max_missed: 10,
         trace_every: 0,
