@@ -30,6 +30,7 @@ use crate::control::controller::Controller;
 use crate::control::indexes::{IndexAccumulator, Indexes};
 use crate::control::model::NominalModel;
 use crate::control::trajectory::{Reference, Trajectory};
+use crate::nominal_file::NominalFile;
 use crate::record::{LogClock, RecordHandle, Recorder};
 use crate::session::{
     BuiltinRig, CanLink, Direction, FrameTap, Link, NODES, NodeView, Pacing, Session, SessionError,
@@ -71,6 +72,8 @@ pub struct LiveOptions {
     /// The plant: the built-in rig's truth, and the nominal model the
     /// controller uses on either source.
     pub plant: PlantFile,
+    /// The controller's nominal model, if not the plant file's `[nominal]`.
+    pub nominal: Option<NominalFile>,
     /// Controller settings at start.
     pub config: ControllerConfig,
 }
@@ -435,7 +438,13 @@ impl LiveLoop {
         session.set_tap(Some(counting_tap(bits.clone(), None)));
         let (commands_tx, commands_rx) = mpsc::channel();
         let (rows_tx, rows_rx) = mpsc::sync_channel(ROW_CHANNEL_CAPACITY);
-        let nominal = NominalModel::new(&options.plant.nominal);
+        let (nominal, supply_pa) = match &options.nominal {
+            Some(file) => (file.nominal_model(), file.model.air.supply_pa_gauge),
+            None => (
+                NominalModel::new(&options.plant.nominal),
+                options.plant.nominal.air.supply_pa_gauge,
+            ),
+        };
         let kinematics = nominal.kinematics().clone();
         let mut live = LiveLoop {
             session,
@@ -444,7 +453,7 @@ impl LiveLoop {
             iface,
             nominal,
             kinematics,
-            supply_pa: options.plant.nominal.air.supply_pa_gauge,
+            supply_pa,
             config: options.config.clone(),
             run: None,
             commands: commands_rx,
@@ -1025,6 +1034,7 @@ mod tests {
         let options = LiveOptions {
             source: Source::Builtin,
             plant: plant.clone(),
+            nominal: None,
             config: ControllerConfig::paper().unwrap(),
         };
         LiveLoop::on_link(Box::new(BuiltinRig::new(&plant, SYNC_PERIOD_S)), &options)

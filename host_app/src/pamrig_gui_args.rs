@@ -7,6 +7,7 @@ use anyhow::Context as _;
 use pamrig::control::config::ControllerConfig;
 use pamrig::gui::{AppOptions, ScreenshotPlan};
 use pamrig::live::{LiveOptions, Source};
+use pamrig::nominal_file::NominalFile;
 use pamrig_sim::PlantFile;
 
 /// `pamrig gui` options.
@@ -18,6 +19,10 @@ pub(crate) struct GuiArgs {
     /// Plant file: the built-in rig, and the nominal model the controller uses.
     #[arg(long, value_name = "FILE")]
     plant: Option<PathBuf>,
+    /// Nominal-model file (`pamrig calibrate`) for the controller, in place
+    /// of the plant file's [nominal].
+    #[arg(long, value_name = "FILE")]
+    nominal: Option<PathBuf>,
     /// Controller configuration file (else the last gains applied, else the paper's).
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
@@ -37,6 +42,10 @@ pub(crate) fn run(args: GuiArgs) -> anyhow::Result<()> {
         Some(path) => PlantFile::load(path)?,
         None => PlantFile::default_plant()?,
     };
+    let nominal = match &args.nominal {
+        Some(path) => Some(NominalFile::load(path)?),
+        None => None,
+    };
     let config = match &args.config {
         Some(path) => ControllerConfig::load(path)?,
         None => ControllerConfig::paper()?,
@@ -54,7 +63,11 @@ pub(crate) fn run(args: GuiArgs) -> anyhow::Result<()> {
     });
     let outcome = screenshot.as_ref().map(|s| s.outcome.clone());
     let options = AppOptions {
-        geometry: plant.nominal.geometry.clone(),
+        geometry: nominal
+            .as_ref()
+            .map_or(&plant.nominal, |n| &n.model)
+            .geometry
+            .clone(),
         start_at_once: args.start,
         screenshot,
         config_from_file: args.config.is_some(),
@@ -66,6 +79,7 @@ pub(crate) fn run(args: GuiArgs) -> anyhow::Result<()> {
             None => Source::Builtin,
         },
         plant,
+        nominal,
         config,
     };
     pamrig::gui::run(&live, options)?;

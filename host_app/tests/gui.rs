@@ -24,6 +24,7 @@ impl Rig<'_> {
         let options = LiveOptions {
             source: Source::Builtin,
             plant: plant.clone(),
+            nominal: None,
             config: ControllerConfig::paper().unwrap(),
         };
         let link = BuiltinRig::new(&plant, SYNC_PERIOD_S);
