@@ -227,6 +227,10 @@ pub struct Fit {
     pub residual_rms_hold_ramp_n_m: [f64; 2],
     /// Observations used.
     pub observations: usize,
+    /// Smallest and largest mean contraction observed, m.
+    pub x_range_m: [f64; 2],
+    /// Smallest and largest mean pressure observed, Pa gauge.
+    pub p_range_pa: [f64; 2],
     /// Observations whose posture could not be found (not used).
     pub skipped: usize,
 }
@@ -277,6 +281,16 @@ pub fn fit(model: &Model, observations: &[Observation]) -> Result<Fit, FitError>
         a[(1, 14)] = -1.0;
         rows.push(Rows { a, moving });
     }
+    let range = |f: &dyn Fn(&Observation) -> [f64; 3]| {
+        observations
+            .iter()
+            .flat_map(f)
+            .fold([f64::INFINITY, f64::NEG_INFINITY], |[lo, hi], v| {
+                [lo.min(v), hi.max(v)]
+            })
+    };
+    let x_range_m = range(&|o| o.x_m);
+    let p_range_pa = range(&|o| o.p_pa);
     let max_gravity_n_m = rows
         .iter()
         .map(|r| r.a.column(12).norm())
@@ -571,7 +585,14 @@ pub fn fit(model: &Model, observations: &[Observation]) -> Result<Fit, FitError>
     pins.push(Pin {
         what: "shape beyond the fitted family: area curvature, residual force slope and curvature".to_owned(),
         to: "the datasheet polynomials".to_owned(),
-        evidence: "not in the fitted model: over the ±6° postures the contractions span about ±25 mm around the bias, where the datasheet shape is kept".to_owned(),
+        evidence: format!(
+            "not in the fitted model; the observations span contractions of {:.1}–{:.1} mm and pressures of {:.0}–{:.0} kPa, where the fitted family leaves a torque residual of {:.3} N·m RMS",
+            x_range_m[0] * 1e3,
+            x_range_m[1] * 1e3,
+            p_range_pa[0] * 1e-3,
+            p_range_pa[1] * 1e-3,
+            solved.rms
+        ),
     });
     pins.push(Pin {
         what: "friction's Stribeck velocity".to_owned(),
@@ -620,6 +641,8 @@ pub fn fit(model: &Model, observations: &[Observation]) -> Result<Fit, FitError>
             if n > 0 { (sum / n as f64).sqrt() } else { 0.0 }
         }),
         observations: rows.len(),
+        x_range_m,
+        p_range_pa,
         skipped,
     })
 }
