@@ -12,12 +12,14 @@
 //! offset), at most 1.0 % on these plants; the uncalibrated model is off by
 //! 19–34 %.
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::OnceLock;
 use std::sync::atomic::AtomicBool;
 
-use pamrig::calibrate::{Calibration, CalibrationSpec, calibrate_on};
+use pamrig::calibrate::{CalibrateError, Calibration, CalibrationSpec, calibrate_on};
 use pamrig::control::config::ControllerConfig;
 use pamrig::nominal_file::NominalFile;
 use pamrig::session::BuiltinRig;
@@ -292,4 +294,37 @@ fn calibrate_refuses_an_output_it_cannot_write_before_the_rig_moves() {
     assert!(!run.status.success());
     let stderr = String::from_utf8_lossy(&run.stderr);
     assert!(stderr.contains("--out"), "{stderr}");
+}
+
+#[test]
+fn a_stop_request_ends_the_calibration_without_a_result() {
+    let plant = plant("default");
+    let spec = CalibrationSpec::new(plant.nominal.clone(), ControllerConfig::paper().unwrap());
+    let link = BuiltinRig::new(&plant, spec.sync_period_s);
+    let stop = AtomicBool::new(false);
+    let result = calibrate_on(&spec, Box::new(link), &stop, |p| {
+        if p.plan_s > 5.0 {
+            stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        }
+    });
+    match result {
+        Err(CalibrateError::Interrupted(at_s)) => assert!((5.0..6.0).contains(&at_s), "{at_s}"),
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn a_plan_the_rig_could_not_run_safely_is_refused_before_it_starts() {
+    let plant = plant("default");
+    let mut spec = CalibrationSpec::new(plant.nominal.clone(), ControllerConfig::paper().unwrap());
+    spec.abort_tilt_deg = 6.5;
+    let stop = AtomicBool::new(false);
+    let link = BuiltinRig::new(&plant, spec.sync_period_s);
+    let e = calibrate_on(&spec, Box::new(link), &stop, |_| {}).unwrap_err();
+    assert!(matches!(e, CalibrateError::Plan(_)), "{e}");
+    let mut spec = CalibrationSpec::new(plant.nominal.clone(), ControllerConfig::paper().unwrap());
+    spec.max_pressure_pa = 4.0e5; // below supply less margin (480 kPa)
+    let link = BuiltinRig::new(&plant, spec.sync_period_s);
+    let e = calibrate_on(&spec, Box::new(link), &stop, |_| {}).unwrap_err();
+    assert!(e.to_string().contains("above the 400 kPa limit"), "{e}");
 }

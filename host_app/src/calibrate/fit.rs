@@ -96,6 +96,9 @@ const FULL: [&str; 15] = [
     "d_t0y_n_m",
 ];
 
+/// A column of a pinned problem: its value at each row.
+type Column<'a> = Box<dyn Fn(usize) -> f64 + 'a>;
+
 /// One observation's torque rows: the 2 × 15 regressor of the unknowns.
 struct Rows {
     a: nalgebra::SMatrix<f64, 2, 15>,
@@ -336,7 +339,7 @@ pub fn fit(model: &Model, observations: &[Observation]) -> Result<Fit, FitError>
     let b_gravity = DVector::from_fn(m, |r, _| b[r] - full[(r, 12)]);
     let build = |with_gravity: bool, with_d: bool, friction_cols: &[usize]| {
         let full: &DMatrix<f64> = &full;
-        let mut cols: Vec<(String, Box<dyn Fn(usize) -> f64 + '_>)> = Vec::new();
+        let mut cols: Vec<(String, Column<'_>)> = Vec::new();
         for k in 0..2 {
             let name = ["gain_diff_1_2", "gain_diff_12_3"][k].to_owned();
             cols.push((
@@ -488,10 +491,10 @@ pub fn fit(model: &Model, observations: &[Observation]) -> Result<Fit, FitError>
             .sqrt()
     };
     let mut estimates = Vec::new();
-    for i in 0..3 {
+    for (i, g) in force_gain.iter().enumerate() {
         estimates.push(Estimate {
             name: format!("gain_{}", i + 1),
-            value: force_gain[i],
+            value: *g,
             std_error: std_of(0, i),
         });
     }
