@@ -282,6 +282,15 @@ fn a_bad_nominal_file_is_refused_by_name_before_anything_runs() {
         assert!(!run.status.success());
         assert!(stderr.contains(key), "{name}: {stderr}");
         assert!(run.stdout.is_empty(), "nothing ran");
+        // The GUI refuses it before a window opens.
+        let gui = Command::new(env!("CARGO_BIN_EXE_pamrig"))
+            .args(["gui", "--nominal"])
+            .arg(&path)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&gui.stderr);
+        assert!(!gui.status.success());
+        assert!(stderr.contains(key), "gui, {name}: {stderr}");
     }
 }
 
