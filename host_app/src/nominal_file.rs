@@ -129,6 +129,10 @@ pub struct Provenance {
     pub observations: u32,
     /// RMS of the fit's torque residual, N·m.
     pub residual_rms_n_m: f64,
+    /// Half the residual difference of a posture held after an approach
+    /// from either side, RMS, N·m: the hysteresis at rest the model leaves.
+    #[serde(default)]
+    pub rest_hysteresis_n_m: f64,
     /// Columns of the unpinned problem, in the order of `singular_values_full`.
     pub columns_full: Vec<String>,
     /// Singular values of the unpinned problem (columns scaled to unit norm).
@@ -288,6 +292,12 @@ impl NominalFile {
         range(
             "provenance.residual_rms_n_m".to_owned(),
             p.residual_rms_n_m,
+            0.0,
+            1e6,
+        )?;
+        range(
+            "provenance.rest_hysteresis_n_m".to_owned(),
+            p.rest_hysteresis_n_m,
             0.0,
             1e6,
         )?;

@@ -103,6 +103,8 @@ type Column<'a> = Box<dyn Fn(usize) -> f64 + 'a>;
 struct Rows {
     a: nalgebra::SMatrix<f64, 2, 15>,
     moving: bool,
+    /// Side a held posture was approached from (0 on a ramp).
+    approach: i8,
 }
 
 /// A solved least-squares problem.
@@ -228,6 +230,10 @@ pub struct Fit {
     pub residual_rms_n_m: f64,
     /// RMS torque residual of the held postures and of the ramps, N·m.
     pub residual_rms_hold_ramp_n_m: [f64; 2],
+    /// Half the difference of the residuals of a posture held after an
+    /// approach from either side, RMS over the pairs, N·m: what the model
+    /// leaves of the hysteresis at rest.
+    pub rest_hysteresis_n_m: f64,
     /// Observations used.
     pub observations: usize,
     /// Smallest and largest mean contraction observed, m.
@@ -282,7 +288,15 @@ pub fn fit(model: &Model, observations: &[Observation]) -> Result<Fit, FitError>
         a.set_column(12, &(-g0));
         a[(0, 13)] = -1.0;
         a[(1, 14)] = -1.0;
-        rows.push(Rows { a, moving });
+        let approach = match o.kind {
+            WindowKind::Hold { approach } => approach,
+            WindowKind::Ramp => 0,
+        };
+        rows.push(Rows {
+            a,
+            moving,
+            approach,
+        });
     }
     let range = |f: &dyn Fn(&Observation) -> [f64; 3]| {
         observations
@@ -643,6 +657,18 @@ pub fn fit(model: &Model, observations: &[Observation]) -> Result<Fit, FitError>
                 });
             if n > 0 { (sum / n as f64).sqrt() } else { 0.0 }
         }),
+        rest_hysteresis_n_m: {
+            let (sum, n) = (0..rows.len().saturating_sub(1))
+                .filter(|&k| rows[k].approach == -1 && rows[k + 1].approach == 1)
+                .fold((0.0, 0usize), |(s, n), k| {
+                    let d = Vector2::new(
+                        solved.residual[2 * k + 2] - solved.residual[2 * k],
+                        solved.residual[2 * k + 3] - solved.residual[2 * k + 1],
+                    ) * 0.5;
+                    (s + d.norm_squared(), n + 1)
+                });
+            if n > 0 { (sum / n as f64).sqrt() } else { 0.0 }
+        },
         observations: rows.len(),
         x_range_m,
         p_range_pa,
@@ -675,6 +701,7 @@ impl Fit {
                 rig: rig.to_owned(),
                 observations: u32::try_from(self.observations).unwrap_or(u32::MAX),
                 residual_rms_n_m: self.residual_rms_n_m,
+                rest_hysteresis_n_m: self.rest_hysteresis_n_m,
                 columns_full: self.columns_full.clone(),
                 singular_values_full: self.singular_values_full.clone(),
                 columns_fit: self.columns_fit.clone(),
@@ -703,6 +730,10 @@ impl Fit {
             self.residual_rms_n_m,
             self.residual_rms_hold_ramp_n_m[0],
             self.residual_rms_hold_ramp_n_m[1]
+        ));
+        s.push_str(&format!(
+            "held postures, half the difference between the two approach sides: {:.4} N·m RMS\n",
+            self.rest_hysteresis_n_m
         ));
         s.push_str("fitted:\n");
         for e in &self.estimates {
