@@ -11,7 +11,7 @@
 //! with F0 the datasheet force A(x) p + F_r(x), F_f,i = (c0 + c1 p_i)
 //! tanh(ẋ_i / v_s) + c_v ẋ_i the friction, G0 the nominal gravity torque.
 //! The friction is taken at the measured rate on held postures too: a
-//! platform held against tanh friction creeps (a few µm/s), and that creep
+//! platform held against tanh friction creeps (tenths of a mm/s), and that creep
 //! carries friction (leaving it out makes the held residual 16× larger).
 //! Unknowns: the gains g_i, area slopes a_i and residual offsets r_i per
 //! muscle, c0, c1, c_v, the gravity scale s and d_t0; the equation is linear
@@ -615,7 +615,7 @@ pub fn fit(model: &Model, observations: &[Observation]) -> Result<Fit, FitError>
         what: "friction's Stribeck velocity".to_owned(),
         to: format!("{} m/s (nominal)", v_s),
         evidence:
-            "the ramps run at several mm/s, where tanh(ẋ/v_s) is ±1 and does not depend on it"
+            "not fitted: the ramps run at mm/s, where tanh(ẋ/v_s) is close to ±1, but held postures creep at tenths of a mm/s, where it is not; a wrong v_s shows as held-posture residual"
                 .to_owned(),
     });
     if with_gravity {
