@@ -1,6 +1,8 @@
 //! `pamrig calibrate` on the built-in rig against the truth it never reads: the fitted per-muscle force ratios, and the nominal-model files it writes.
 //!
-//! One calibration per plant serves every assertion on it. The comparison:
+//! One calibration per plant serves every assertion on it (the default
+//! plant's by the binary; the library's second one checks that they agree).
+//! The comparison:
 //! at nine (x, p) of the plan's operating range (x of 45, 60 and 75 mm, p
 //! of 150, 250 and 350 kPa gauge) each muscle's static force divided by the
 //! mean of the three, fitted model against the truth's `[truth.errors]`
@@ -336,4 +338,16 @@ fn a_plan_the_rig_could_not_run_safely_is_refused_before_it_starts() {
     let link = BuiltinRig::new(&plant, spec.sync_period_s);
     let e = calibrate_on(&spec, Box::new(link), &stop, |_| {}).unwrap_err();
     assert!(e.to_string().contains("above the 400 kPa limit"), "{e}");
+}
+
+#[test]
+fn the_same_seed_gives_the_same_calibration_from_the_library_and_the_cli() {
+    let (_, from_library) = calibrate("default");
+    let from_cli = &default_by_cli().0;
+    assert_eq!(from_library.corrections, from_cli.corrections);
+    assert_eq!(from_library.model, from_cli.model);
+    assert_eq!(
+        from_library.provenance.singular_values_fit,
+        from_cli.provenance.singular_values_fit
+    );
 }
