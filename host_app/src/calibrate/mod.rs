@@ -245,7 +245,15 @@ pub fn calibrate_on(
                 }
             }
             let reference = seg.reference(t);
-            let cycle = session.cycle(Some(&reference))?;
+            let cycle = match session.cycle(Some(&reference)) {
+                Ok(cycle) => cycle,
+                Err(e) => {
+                    // The link failed: try to stop the nodes anyway; the
+                    // link's error is the one to report.
+                    let _ = session.estop();
+                    return Err(e.into());
+                }
+            };
             cycles += 1;
             if cycle.state != SessionState::Running {
                 return Err(CalibrateError::Fault {
