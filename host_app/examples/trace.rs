@@ -25,6 +25,7 @@ fn main() {
             Ok(path) => PlantFile::load(std::path::Path::new(&path)).unwrap(),
             Err(_) => PlantFile::default_plant().unwrap(),
         },
+        nominal: None,
         sync_period_s: 0.002,
         max_missed: 10,
         trace_every: args.get(4).and_then(|e| e.parse().ok()).unwrap_or(100),

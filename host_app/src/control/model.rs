@@ -57,19 +57,51 @@ pub struct Terms {
 pub struct NominalModel {
     kinematics: Kinematics,
     body: RigidBody,
-    muscle: MuscleModel,
+    /// Muscles 1–3: each its own static force, one friction for all three.
+    muscles: [MuscleModel; 3],
     friction: Friction,
     bias_contraction_m: f64,
     basis: Basis,
 }
 
+/// One muscle's deviation from the model's muscle, in the parameterisation
+/// of the truth plant's `[truth.errors]`: `A_i = g A + ΔA`,
+/// `F_r,i = g F_r + ΔF_r` (see [`MuscleModel::with_errors`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct MuscleCorrection {
+    /// Gain g on the static force A(x) p + F_r(x).
+    pub force_gain: f64,
+    /// Extra area ΔA(x), cubic coefficients, m².
+    pub area_m2: [f64; 4],
+    /// Extra residual force ΔF_r(x), cubic coefficients, N.
+    pub residual_force_n: [f64; 4],
+}
+
+impl MuscleCorrection {
+    /// No correction: the model's muscle as it is.
+    pub const NONE: Self = Self {
+        force_gain: 1.0,
+        area_m2: [0.0; 4],
+        residual_force_n: [0.0; 4],
+    };
+}
+
 impl NominalModel {
-    /// From the `[nominal]` part of a plant file.
+    /// From the `[nominal]` part of a plant file: the same muscle three times.
     pub fn new(model: &Model) -> Self {
+        Self::with_corrections(model, &[MuscleCorrection::NONE; 3])
+    }
+
+    /// From a model and a force correction per muscle (a calibration).
+    pub fn with_corrections(model: &Model, corrections: &[MuscleCorrection; 3]) -> Self {
+        let base = MuscleModel::new(&model.muscle, &model.friction);
         Self {
             kinematics: Kinematics::new(&model.geometry),
             body: RigidBody::new(&model.platform, &model.geometry),
-            muscle: MuscleModel::new(&model.muscle, &model.friction),
+            muscles: corrections.each_ref().map(|c| {
+                base.clone()
+                    .with_errors(c.force_gain, &c.area_m2, &c.residual_force_n)
+            }),
             friction: model.friction.clone(),
             bias_contraction_m: model.geometry.bias_contraction_m,
             basis: Basis {
@@ -79,6 +111,11 @@ impl NominalModel {
                 sign_velocity_m_s: model.friction.stribeck_m_s,
             },
         }
+    }
+
+    /// The three muscles' models.
+    pub fn muscles(&self) -> &[MuscleModel; 3] {
+        &self.muscles
     }
 
     /// The same model with the correction columns in `basis`.
@@ -125,8 +162,8 @@ impl NominalModel {
         x_dot: &Vector3<f64>,
         p_pa: &Vector3<f64>,
     ) -> Vector2<f64> {
-        let m = &self.muscle;
-        j.transpose() * Vector3::from_fn(|i, _| m.friction_n(x_dot[i], p_pa[i]))
+        let m = &self.muscles;
+        j.transpose() * Vector3::from_fn(|i, _| m[i].friction_n(x_dot[i], p_pa[i]))
     }
 
     /// Φ of `terms` with its friction columns taken at rate `theta_dot`
@@ -176,9 +213,9 @@ impl NominalModel {
         let (x, j) = self.kinematics.contractions_and_jacobian(theta);
         let x_dot = j * theta_dot;
         let jt = j.transpose();
-        let m = &self.muscle;
-        let area = Vector3::from_fn(|i, _| m.area_m2(x[i]));
-        let residual = Vector3::from_fn(|i, _| m.residual_force_n(x[i]));
+        let m = &self.muscles;
+        let area = Vector3::from_fn(|i, _| m[i].area_m2(x[i]));
+        let residual = Vector3::from_fn(|i, _| m[i].residual_force_n(x[i]));
         let ls: [(f64, f64); 3] = std::array::from_fn(|i| self.basis.level_shape(x[i]));
         // Forces per unit of each coordinate, muscle by muscle: ΔF_m0 enters
         // (5) as −Jᵀ ΔF_m0.
