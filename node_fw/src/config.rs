@@ -5,6 +5,35 @@ use pamrig_protocol::NodeId;
 use crate::pwm::PwmConfig;
 use crate::watchdog::WatchdogConfig;
 
+/// ADC conversions averaged into one reading of each transducer, per control tick.
+///
+/// The pressure loop (52)–(61) turns the transducers' noise straight into
+/// its duty command: with one conversion per tick the command chatters
+/// (c_u about 0.6 on the default plant's 15 s sine, against 0.09 with
+/// noise-free transducers). Like the STM32G4's hardware oversampler (ratios
+/// 2..=256), the ADC takes this many conversions of each transducer in a
+/// burst at the start of every tick and the firmware uses their mean. Each
+/// conversion is quantised after its own noise; where that noise spans a
+/// quantum or more (the rig's pressure transducer) the mean of N
+/// conversions has 1/√N of one conversion's noise and a finer effective
+/// quantum, where it spans less (the length transducer, a third of a
+/// quantum) the mean keeps a small error that depends on the value. The
+/// firmware divides the oversampler's sum by N (on the STM32G4 a result
+/// above 16 bits takes a right shift of log2(N) − 4 first, which drops
+/// less than 1/16 of a quantum). Averaging a burst adds no lag to the loop
+/// worth the name, unlike a low-pass filter on the reading, which makes
+/// the pressure loop ring below 30 rad/s.
+///
+/// 64 is the default: on the default plant it takes c_u of the duty
+/// command from (0.59, 0.56, 0.39) to (0.13, 0.12, 0.08) and leaves the
+/// tracking errors as they were (the README has the table for 1 to 256).
+/// Beyond 64 it approaches the floor the noise-free transducers leave (256
+/// conversions: 0.10, 0.09, 0.07, for four times the conversions). 64
+/// conversions of two channels take 128 µs of the 1 ms tick at 1 µs per
+/// conversion. The logic takes any value from 1; the STM32G4 wants a power
+/// of two.
+pub const ADC_OVERSAMPLING: u16 = 64;
+
 /// What the valves do once the watchdog has tripped.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum SafeState {
@@ -152,6 +181,10 @@ pub struct NodeConfig {
     pub node_id: NodeId,
     /// Period of the pressure loop, µs (default 1 ms).
     pub control_period_us: u32,
+    /// ADC conversions averaged into each transducer reading per tick
+    /// (default [`ADC_OVERSAMPLING`]); the [`hal`](crate::hal) sensors return
+    /// the mean of this many conversions.
+    pub adc_oversampling: u16,
     /// Heartbeat period, µs (default 100 ms).
     pub heartbeat_period_us: u32,
     /// Corner frequency of the length differentiator that estimates ẋ, rad/s.
@@ -178,6 +211,7 @@ impl NodeConfig {
         Self {
             node_id,
             control_period_us: 1_000,
+            adc_oversampling: ADC_OVERSAMPLING,
             heartbeat_period_us: 100_000,
             velocity_filter_rad_s: 2.0 * core::f32::consts::PI * 20.0,
             safe_state: SafeState::Hold,

@@ -12,14 +12,24 @@ use pamrig_protocol::embedded_can::Frame;
 use crate::node::{Node, SensorFault};
 
 /// The pressure transducer.
+///
+/// A reading is the mean of [`NodeConfig::adc_oversampling`] conversions
+/// taken at the start of the tick (on an STM32G4 the hardware oversampler
+/// with that ratio and no shift, divided by the ratio); a board sets its ADC
+/// up from the configuration before the first [`service`].
+///
+/// [`NodeConfig::adc_oversampling`]: crate::config::NodeConfig::adc_oversampling
 pub trait PressureSensor {
-    /// Chamber gauge pressure, Pa, or why it cannot be read.
+    /// Chamber gauge pressure, Pa: the mean of the configured number of
+    /// conversions, or why it cannot be read.
     fn read_pa(&mut self) -> Result<f32, SensorFault>;
 }
 
-/// The length transducer.
+/// The length transducer; its readings are oversampled like the pressure's
+/// (see [`PressureSensor`]).
 pub trait LengthSensor {
-    /// Muscle contraction, m, or why it cannot be read.
+    /// Muscle contraction, m: the mean of the configured number of
+    /// conversions, or why it cannot be read.
     fn read_contraction_m(&mut self) -> Result<f32, SensorFault>;
 }
 

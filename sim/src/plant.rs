@@ -527,8 +527,15 @@ impl Plant {
         }
     }
 
-    /// What the six transducers read now (draws their noise).
+    /// What the six transducers read now with one conversion each (draws their noise).
     pub fn read_sensors(&mut self) -> [Reading; 3] {
+        self.read_sensors_oversampled([1; 3])
+    }
+
+    /// What the six transducers read now, muscle `i`'s as the mean of
+    /// `conversions[i]` conversions (an oversampling ADC; each conversion
+    /// draws its own noise and is quantised after it).
+    pub fn read_sensors_oversampled(&mut self, conversions: [u16; 3]) -> [Reading; 3] {
         let t = self.time_s();
         let x = self.kinematics.contractions(&self.state.theta_rad);
         let offsets = self
@@ -536,7 +543,11 @@ impl Plant {
             .plant(t, self.air.supply_pa_gauge)
             .length_offset_m;
         let p = self.state.pressure_pa.map(|p| p - self.air.atmosphere_pa);
-        self.transducers
-            .read([x[0], x[1], x[2]], offsets, [p[0], p[1], p[2]])
+        self.transducers.read_oversampled(
+            [x[0], x[1], x[2]],
+            offsets,
+            [p[0], p[1], p[2]],
+            conversions,
+        )
     }
 }

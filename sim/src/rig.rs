@@ -120,6 +120,19 @@ impl Rig {
         }
     }
 
+    /// Powers the three nodes up again with their configurations changed by
+    /// `change` (e.g. the ADC's oversampling); they boot as after a reset.
+    /// Meant for before the host's first SYNC: a session already under way
+    /// sees its nodes boot again.
+    pub fn reconfigure_nodes(&mut self, mut change: impl FnMut(&mut NodeConfig)) {
+        for (node, edge) in self.nodes.iter_mut().zip(&mut self.valve_edge_us) {
+            let mut config = *node.config();
+            change(&mut config);
+            *node = Node::new(config);
+            *edge = 0;
+        }
+    }
+
     /// The plant.
     pub fn plant(&self) -> &Plant {
         &self.plant
@@ -152,7 +165,8 @@ impl Rig {
         for _ in 0..steps {
             let now_us = micros(self.plant.time_s());
             if self.nodes.iter().any(|n| n.tick_due(now_us)) {
-                let readings = self.plant.read_sensors();
+                let conversions = self.nodes.each_ref().map(|n| n.config().adc_oversampling);
+                let readings = self.plant.read_sensors_oversampled(conversions);
                 for ((node, r), edge) in self
                     .nodes
                     .iter_mut()

@@ -1,7 +1,18 @@
-//! Length and pressure transducers: seeded white noise, then quantisation.
+//! Length and pressure transducers: seeded white noise, then quantisation, per ADC conversion.
+//!
+//! The noise and the quantum in a plant file are those of one conversion.
+//! A node whose ADC oversamples (`NodeConfig::adc_oversampling` in the
+//! node firmware) reads the mean of N conversions: each is drawn with its
+//! own noise and quantised after it, so the mean's noise falls as about
+//! 1/√N only as far as the noise dithers the quantum, as on a real ADC.
+//!
+//! A single conversion draws from the transducers' ChaCha8 stream. The
+//! conversions of an oversampled reading, a few hundred thousand per
+//! simulated second, draw from a xoshiro256++ stream seeded from it: about
+//! twice as fast for the same normal distribution, and as deterministic.
 
 use rand_chacha::ChaCha8Rng;
-use rand_core::SeedableRng;
+use rand_core::{Rng, SeedableRng, TryRng};
 use rand_distr::{Distribution, Normal};
 
 use crate::params::Sensors;
@@ -15,11 +26,62 @@ pub struct Reading {
     pub pressure_pa_gauge: f64,
 }
 
-/// The six transducers of the rig, with their own random stream.
+/// The six transducers of the rig, with their own random streams.
 #[derive(Clone, Debug)]
 pub struct Transducers {
     config: Sensors,
     rng: ChaCha8Rng,
+    conversions: Xoshiro256PlusPlus,
+}
+
+/// The xoshiro256++ generator of Blackman and Vigna (2019): 256 bits of
+/// state, a period of 2²⁵⁶ − 1, a few instructions per 64-bit output.
+#[derive(Clone, Debug)]
+struct Xoshiro256PlusPlus([u64; 4]);
+
+impl Xoshiro256PlusPlus {
+    /// Seeded from four outputs of `rng` (never the all-zero state).
+    fn from_rng(rng: &mut ChaCha8Rng) -> Self {
+        let mut s = [
+            rng.next_u64(),
+            rng.next_u64(),
+            rng.next_u64(),
+            rng.next_u64(),
+        ];
+        if s == [0; 4] {
+            s[0] = 1;
+        }
+        Self(s)
+    }
+}
+
+impl TryRng for Xoshiro256PlusPlus {
+    type Error = core::convert::Infallible;
+
+    fn try_next_u32(&mut self) -> Result<u32, Self::Error> {
+        Ok((self.try_next_u64()? >> 32) as u32)
+    }
+
+    fn try_next_u64(&mut self) -> Result<u64, Self::Error> {
+        let s = &mut self.0;
+        let result = s[0].wrapping_add(s[3]).rotate_left(23).wrapping_add(s[0]);
+        let t = s[1] << 17;
+        s[2] ^= s[0];
+        s[3] ^= s[1];
+        s[1] ^= s[2];
+        s[0] ^= s[3];
+        s[2] ^= t;
+        s[3] = s[3].rotate_left(45);
+        Ok(result)
+    }
+
+    fn try_fill_bytes(&mut self, dst: &mut [u8]) -> Result<(), Self::Error> {
+        for chunk in dst.chunks_mut(8) {
+            let bytes = self.try_next_u64()?.to_le_bytes();
+            chunk.copy_from_slice(&bytes[..chunk.len()]);
+        }
+        Ok(())
+    }
 }
 
 /// Rounds to the nearest multiple of `quantum` (unchanged when `quantum` is 0).
@@ -31,7 +93,7 @@ pub fn quantize(value: f64, quantum: f64) -> f64 {
     }
 }
 
-fn noise(rng: &mut ChaCha8Rng, sigma: f64) -> f64 {
+fn noise<R: Rng + ?Sized>(rng: &mut R, sigma: f64) -> f64 {
     match Normal::new(0.0, sigma) {
         Ok(n) if sigma > 0.0 => n.sample(rng),
         _ => 0.0,
@@ -41,18 +103,44 @@ fn noise(rng: &mut ChaCha8Rng, sigma: f64) -> f64 {
 impl Transducers {
     /// Transducers with noise drawn from `seed`.
     pub fn new(config: &Sensors, seed: u64) -> Self {
+        let rng = ChaCha8Rng::seed_from_u64(seed);
+        // Seeded apart, so a single conversion draws from `rng` exactly
+        // what it drew before oversampling existed.
+        let conversions = Xoshiro256PlusPlus::from_rng(&mut ChaCha8Rng::seed_from_u64(
+            seed ^ 0xADC0_0000_0000_0000,
+        ));
         Self {
             config: config.clone(),
-            rng: ChaCha8Rng::seed_from_u64(seed),
+            rng,
+            conversions,
         }
     }
 
-    /// Reads the true contractions (plus an injected offset) and gauge pressures.
+    /// Reads the true contractions (plus an injected offset) and gauge
+    /// pressures with one conversion each.
     pub fn read(
         &mut self,
         contraction_m: [f64; 3],
         offset_m: [f64; 3],
         pressure_pa_gauge: [f64; 3],
+    ) -> [Reading; 3] {
+        self.read_oversampled(contraction_m, offset_m, pressure_pa_gauge, [1; 3])
+    }
+
+    /// Reads as [`read`](Self::read) does, muscle `i`'s two transducers
+    /// with the mean of `conversions[i]` conversions each (0 counts as 1).
+    /// The conversions of one reading see the same true value: a burst
+    /// takes some µs, far less than a plant step.
+    ///
+    /// The random streams are drawn in a fixed order (per muscle, the length
+    /// conversions, then the pressure conversions); one conversion per
+    /// reading draws exactly what [`read`](Self::read) does.
+    pub fn read_oversampled(
+        &mut self,
+        contraction_m: [f64; 3],
+        offset_m: [f64; 3],
+        pressure_pa_gauge: [f64; 3],
+        conversions: [u16; 3],
     ) -> [Reading; 3] {
         let c = &self.config;
         let mut out = [Reading {
@@ -60,13 +148,219 @@ impl Transducers {
             pressure_pa_gauge: 0.0,
         }; 3];
         for i in 0..3 {
-            let x = contraction_m[i] + offset_m[i] + noise(&mut self.rng, c.length_noise_m);
-            let p = pressure_pa_gauge[i] + noise(&mut self.rng, c.pressure_noise_pa);
+            let n = conversions[i].max(1);
+            let x = contraction_m[i] + offset_m[i];
+            let p = pressure_pa_gauge[i];
+            let (x_mean, p_mean) = if n == 1 {
+                (
+                    quantize(
+                        x + noise(&mut self.rng, c.length_noise_m),
+                        c.length_quantum_m,
+                    ),
+                    quantize(
+                        p + noise(&mut self.rng, c.pressure_noise_pa),
+                        c.pressure_quantum_pa,
+                    ),
+                )
+            } else {
+                let fast = &mut self.conversions;
+                (
+                    mean_of_conversions(fast, n, x, c.length_noise_m, c.length_quantum_m),
+                    mean_of_conversions(fast, n, p, c.pressure_noise_pa, c.pressure_quantum_pa),
+                )
+            };
             out[i] = Reading {
-                contraction_m: quantize(x, c.length_quantum_m),
-                pressure_pa_gauge: quantize(p, c.pressure_quantum_pa),
+                contraction_m: x_mean,
+                pressure_pa_gauge: p_mean,
             };
         }
         out
+    }
+}
+
+/// The mean of `n` conversions of `value`, each with its own noise and then
+/// quantised.
+fn mean_of_conversions(
+    rng: &mut Xoshiro256PlusPlus,
+    n: u16,
+    value: f64,
+    sigma: f64,
+    quantum: f64,
+) -> f64 {
+    if quantum <= 0.0 {
+        let sum: f64 = (0..n).map(|_| value + noise(rng, sigma)).sum();
+        return sum / f64::from(n);
+    }
+    // The same rounding as `quantize`, summed in quanta: this runs a few
+    // hundred thousand times per simulated second, and `f64::round` is a
+    // library call on the baseline x86-64 target while a cast is one
+    // instruction. Values here are far inside the range where the cast is exact.
+    let per_quantum = 1.0 / quantum;
+    let counts: i64 = (0..n)
+        .map(|_| {
+            let q = (value + noise(rng, sigma)) * per_quantum;
+            (q + 0.5f64.copysign(q)) as i64
+        })
+        .sum();
+    counts as f64 * quantum / f64::from(n)
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used)]
+
+    use super::*;
+
+    /// The rig's transducers: 20 µm and 300 Pa of noise per conversion,
+    /// quanta of 0.06 mm and 0.25 kPa.
+    fn rig_sensors() -> Sensors {
+        Sensors {
+            length_quantum_m: 6.0e-5,
+            length_noise_m: 2.0e-5,
+            pressure_quantum_pa: 250.0,
+            pressure_noise_pa: 300.0,
+        }
+    }
+
+    // Off the quantum grid, so the quantisation matters.
+    const X: [f64; 3] = [0.061_234, 0.058_77, 0.070_01];
+    const P: [f64; 3] = [200_123.4, 150_077.7, 99_960.1];
+
+    fn std_dev(v: &[f64]) -> (f64, f64) {
+        let n = v.len() as f64;
+        let mean = v.iter().sum::<f64>() / n;
+        let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
+        (mean, var.sqrt())
+    }
+
+    #[test]
+    fn one_conversion_draws_the_noise_and_quantum_of_a_single_reading_as_before() {
+        let c = rig_sensors();
+        let mut t = Transducers::new(&c, 7);
+        // The single-conversion model written out: noise, then quantum, length before pressure.
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let length = Normal::new(0.0, c.length_noise_m).unwrap();
+        let pressure = Normal::new(0.0, c.pressure_noise_pa).unwrap();
+        for _ in 0..500 {
+            let r = t.read_oversampled(X, [0.0; 3], P, [1; 3]);
+            for i in 0..3 {
+                let x = quantize(X[i] + length.sample(&mut rng), c.length_quantum_m);
+                let p = quantize(P[i] + pressure.sample(&mut rng), c.pressure_quantum_pa);
+                assert_eq!(r[i].contraction_m, x);
+                assert_eq!(r[i].pressure_pa_gauge, p);
+            }
+        }
+    }
+
+    #[test]
+    fn the_mean_of_n_conversions_has_about_one_over_root_n_of_one_conversions_noise() {
+        let c = rig_sensors();
+        let reads = 4_000;
+        let spread = |n: u16| {
+            let mut t = Transducers::new(&c, 11);
+            let mut x = Vec::with_capacity(reads);
+            let mut p = Vec::with_capacity(reads);
+            for _ in 0..reads {
+                let r = t.read_oversampled(X, [0.0; 3], P, [n; 3]);
+                x.push(r[0].contraction_m);
+                p.push(r[0].pressure_pa_gauge);
+            }
+            (std_dev(&x), std_dev(&p))
+        };
+        let ((_, x1), (_, p1)) = spread(1);
+        // One conversion: the noise and the quantum's error, which is uniform
+        // and independent of the value where the noise dithers the quantum
+        // (the pressure: σ = 1.2 quanta). The length's σ of a third of a
+        // quantum does not: its spread depends on where the value sits, and
+        // lies between the noise's and the noise's with the largest error.
+        let expect_p1 = (c.pressure_noise_pa.powi(2) + c.pressure_quantum_pa.powi(2) / 12.0).sqrt();
+        assert!(
+            (p1 / expect_p1 - 1.0).abs() < 0.1,
+            "pressure σ {p1} vs {expect_p1}"
+        );
+        let x_widest = c.length_noise_m + c.length_quantum_m / 2.0;
+        assert!(x1 > c.length_noise_m && x1 < x_widest, "length σ {x1}");
+        for n in [4u16, 16, 64] {
+            let ((x_mean, xn), (p_mean, pn)) = spread(n);
+            let root_n = f64::from(n).sqrt();
+            // About 2 % statistical error on each σ over 4000 reads.
+            assert!(
+                (xn * root_n / x1 - 1.0).abs() < 0.12,
+                "N = {n}: length σ {xn} against {x1}/√N"
+            );
+            assert!(
+                (pn * root_n / p1 - 1.0).abs() < 0.12,
+                "N = {n}: pressure σ {pn} against {p1}/√N"
+            );
+            // The mean is only as unbiased as the noise dithers the quantum:
+            // Gaussian noise σ leaves at most about (q/π)·exp(−2π²σ²/q²),
+            // 2.1 µm for the length (σ = q/3), nothing for the pressure.
+            let reads = reads as f64;
+            let bias_bound = |sigma: f64, q: f64| {
+                1.05 * q / std::f64::consts::PI
+                    * (-2.0 * std::f64::consts::PI.powi(2) * (sigma / q).powi(2)).exp()
+            };
+            let x_bound =
+                bias_bound(c.length_noise_m, c.length_quantum_m) + 4.0 * xn / reads.sqrt();
+            let p_bound =
+                bias_bound(c.pressure_noise_pa, c.pressure_quantum_pa) + 4.0 * pn / reads.sqrt();
+            assert!(
+                (x_mean - X[0]).abs() < x_bound,
+                "N = {n}: length bias {}",
+                x_mean - X[0]
+            );
+            assert!(
+                (p_mean - P[0]).abs() < p_bound,
+                "N = {n}: pressure bias {}",
+                p_mean - P[0]
+            );
+        }
+    }
+
+    #[test]
+    fn xoshiro256_plus_plus_gives_the_reference_outputs() {
+        // The first outputs of the reference implementation from the state (1, 2, 3, 4).
+        let mut x = Xoshiro256PlusPlus([1, 2, 3, 4]);
+        let got: Vec<u64> = (0..4).map(|_| x.next_u64()).collect();
+        assert_eq!(
+            got,
+            [
+                41_943_041,
+                58_720_359,
+                3_588_806_011_781_223,
+                3_591_011_842_654_386
+            ]
+        );
+    }
+
+    #[test]
+    fn without_noise_to_dither_it_averaging_keeps_the_quantum() {
+        let c = Sensors {
+            length_noise_m: 0.0,
+            pressure_noise_pa: 0.0,
+            ..rig_sensors()
+        };
+        let mut t = Transducers::new(&c, 3);
+        let r = t.read_oversampled(X, [0.0; 3], P, [64; 3]);
+        for i in 0..3 {
+            assert_eq!(r[i].contraction_m, quantize(X[i], c.length_quantum_m));
+            assert_eq!(
+                r[i].pressure_pa_gauge,
+                quantize(P[i], c.pressure_quantum_pa)
+            );
+        }
+    }
+
+    #[test]
+    fn the_same_seed_gives_the_same_oversampled_readings() {
+        let c = rig_sensors();
+        let run = |seed: u64| {
+            let mut t = Transducers::new(&c, seed);
+            (0..200)
+                .map(|_| t.read_oversampled(X, [0.0; 3], P, [1, 16, 64]))
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(run(5), run(5));
+        assert_ne!(run(5), run(6));
     }
 }
