@@ -4,8 +4,10 @@
     python3 tests/mcap_check.py FILE.mcap EXPECTED_CAN_RAW_COUNT
 
 Counts the messages per topic, decodes every /can/raw message (CDR) and every JSON
-message, checks the schemas and the "run" metadata, and fails unless /can/raw holds
-EXPECTED_CAN_RAW_COUNT messages and the recorder's own counts agree with the file.
+message, checks the schemas and the "run" metadata, that every /nodes entry carries
+the node's duty command `duty_cmd` (protocol version 2 on) in -1..1, and fails unless
+/can/raw holds EXPECTED_CAN_RAW_COUNT messages and the recorder's own counts agree
+with the file.
 """
 
 import json
@@ -68,6 +70,7 @@ def main() -> int:
     counts: Counter = Counter()
     last_recorder = None
     failures = []
+    nodes_schema_has_duty_cmd = None
     with open(path, "rb") as f:
         reader = make_reader(f)
         for schema, channel, message in reader.iter_messages():
@@ -86,6 +89,15 @@ def main() -> int:
                 value = json.loads(message.data)
                 if topic == "/recorder":
                     last_recorder = value
+                if topic == "/nodes":
+                    if nodes_schema_has_duty_cmd is None:
+                        props = json.loads(schema.data)["properties"]["nodes"]["items"]["properties"]
+                        nodes_schema_has_duty_cmd = "duty_cmd" in props and "duty" not in props
+                    for node in value["nodes"]:
+                        u = node.get("duty_cmd", "missing")
+                        if "duty" in node or not (u is None or (isinstance(u, (int, float)) and -1 <= u <= 1)):
+                            failures.append(f"/nodes {message.sequence}: node {node.get('node')} duty_cmd {u!r}")
+                            break
         run = {m.name: m.metadata for m in reader.iter_metadata()}
     for topic in sorted(counts):
         print(f"{topic:12} {counts[topic]:8}")
@@ -102,6 +114,10 @@ def main() -> int:
           f"/can/raw has {counts['/can/raw']} messages, expected {expected_frames}")
     check("run" in run and "sync_period_s" in run["run"], "no run metadata with sync_period_s")
     check("recorder" in run, "no recorder metadata")
+    check("run" in run and int(run["run"].get("protocol_version", "0")) >= 2,
+          "run metadata has no protocol_version of 2 or later (whose /nodes carry duty_cmd)")
+    check(counts["/nodes"] == 0 or nodes_schema_has_duty_cmd is True,
+          "the /nodes schema does not describe duty_cmd (or still describes duty)")
     if "recorder" in run:
         for topic in EXPECTED:
             written = int(run["recorder"].get(f"messages {topic}", -1))

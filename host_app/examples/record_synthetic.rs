@@ -30,6 +30,10 @@ fn metadata(duration_s: &str) -> BTreeMap<String, String> {
     ]
     .into_iter()
     .map(|(k, v)| (k.to_owned(), v.to_owned()))
+    .chain([(
+        "protocol_version".to_owned(),
+        pamrig_protocol::PROTOCOL_VERSION.to_string(),
+    )])
     .collect()
 }
 

@@ -221,7 +221,7 @@ mod tests {
         let f = &v["fields"];
         assert!((f["contraction"].as_f64().unwrap() - 0.3).abs() < 1e-12);
         assert!((f["pressure"].as_f64().unwrap() - 250_000.0).abs() < 1e-9);
-        assert!((f["duty"].as_f64().unwrap() - 1.0).abs() < 1e-12);
+        assert!((f["duty_cmd"].as_f64().unwrap() - 1.0).abs() < 1e-12);
         assert_eq!(f["sync_counter"], 7);
         assert_eq!(f["flag_watchdog"], 1);
         assert_eq!(f["flag_overpressure"], 0);

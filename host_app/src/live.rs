@@ -122,7 +122,7 @@ pub struct Row {
     pub p_pa: [f64; 3],
     /// Desired pressures, Pa gauge.
     pub p_d_pa: [f64; 3],
-    /// Applied duties, −1..1.
+    /// Duty commands u of (61) the samples reported, −1..1.
     pub duty: [f64; 3],
     /// Contractions, m.
     pub contraction_m: [f64; 3],
@@ -722,7 +722,7 @@ impl LiveLoop {
         {
             let duty = cycle
                 .samples
-                .map(|s| s.map_or(f64::NAN, |s| f64::from(s.duty)));
+                .map(|s| s.map_or(f64::NAN, |s| f64::from(s.duty_cmd)));
             run.indexes.push([out.z1.x, out.z1.y], duty);
         }
         if let (Some(rec), Some(out), Some((r, t_run))) =
@@ -730,7 +730,7 @@ impl LiveLoop {
         {
             let duty = cycle
                 .samples
-                .map(|s| s.map_or(f64::NAN, |s| f64::from(s.duty)));
+                .map(|s| s.map_or(f64::NAN, |s| f64::from(s.duty_cmd)));
             crate::runner::record_cycle(
                 &rec.handle,
                 rec.stamp(cycle.t_s),
@@ -761,7 +761,7 @@ impl LiveLoop {
             |g: fn(&NodeSample) -> f32| samples.map(|s| s.map_or(f64::NAN, |s| f64::from(g(&s))));
         let contraction_m = f(|s| s.contraction_m);
         let p_pa = f(|s| s.pressure_pa);
-        let duty = f(|s| s.duty);
+        let duty = f(|s| s.duty_cmd);
         let p_d_pa = nodes
             .each_ref()
             .map(|n| n.setpoint.map_or(f64::NAN, |s| f64::from(s.p_d_pa)));

@@ -204,7 +204,7 @@ pub fn indexes(rec: &Recording, file: &str) -> Result<IndexReport, ReportError> 
     let mut counted_without_nodes = 0;
     for p in rec.posture.iter().filter(|p| p.counted) {
         match rec.nodes.get(&p.cycle) {
-            Some(n) => acc.push(p.e_rad, n.nodes.each_ref().map(|s| s.duty)),
+            Some(n) => acc.push(p.e_rad, n.nodes.each_ref().map(|s| s.duty_cmd)),
             None => counted_without_nodes += 1,
         }
     }
@@ -509,8 +509,8 @@ mod figures {
                 panel(
                     &format!("u{}", k + 1),
                     vec![series(
-                        "duty",
-                        nodes.iter().map(|n| (node_t(n), n.nodes[k].duty)),
+                        "duty command",
+                        nodes.iter().map(|n| (node_t(n), n.nodes[k].duty_cmd)),
                         false,
                     )],
                 )

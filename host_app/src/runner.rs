@@ -78,7 +78,7 @@ pub struct TraceRow {
     pub p_d: [f64; 3],
     /// Measured pressures, Pa gauge.
     pub p: [f64; 3],
-    /// Applied duties.
+    /// Duty commands u of (61) the samples reported.
     pub duty: [f64; 3],
     /// d̂c1, N·m.
     pub dc1: [f64; 2],
@@ -239,7 +239,7 @@ pub fn run_on(
         let (Some(out), [Some(a), Some(b), Some(c)]) = (cycle.control, cycle.samples) else {
             continue;
         };
-        let duty = [f64::from(a.duty), f64::from(b.duty), f64::from(c.duty)];
+        let duty = [a.duty_cmd, b.duty_cmd, c.duty_cmd].map(f64::from);
         let p = [a.pressure_pa, b.pressure_pa, c.pressure_pa].map(f64::from);
         if spec.trace_every > 0 && k % spec.trace_every == 0 {
             trace.push(TraceRow {
@@ -349,7 +349,7 @@ pub(crate) fn record_cycle(
             nmt: v.nmt.map_or("unknown", |s| s.name()).to_owned(),
             p_pa: sample.map_or(f64::NAN, |s| f64::from(s.pressure_pa)),
             p_d_pa: out.setpoints[i].p_d_pa,
-            duty: duty[i],
+            duty_cmd: duty[i],
             contraction_m: sample.map_or(f64::NAN, |s| f64::from(s.contraction_m)),
             heartbeat_age_s: v.heartbeat_age_s(now_s).unwrap_or(f64::NAN),
             faults: v.faults_in_words(),

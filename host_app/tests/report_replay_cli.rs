@@ -58,7 +58,7 @@ fn node(n: u8, duty: f64) -> NodeStatus {
         nmt: "operational".to_owned(),
         p_pa: 2e5,
         p_d_pa: 2e5,
-        duty,
+        duty_cmd: duty,
         contraction_m: 0.05,
         heartbeat_age_s: 0.01,
         faults: Vec::new(),

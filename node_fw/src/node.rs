@@ -91,6 +91,7 @@ pub struct Node {
     boot_sent: bool,
     reading: Option<(f32, f32)>,
     p_d_pa: f32,
+    duty_cmd: f32,
 }
 
 impl Node {
@@ -114,6 +115,7 @@ impl Node {
             boot_sent: false,
             reading: None,
             p_d_pa: 0.0,
+            duty_cmd: 0.0,
         }
     }
 
@@ -156,6 +158,13 @@ impl Node {
     /// The p_d the loop followed at the last tick, Pa gauge.
     pub fn p_d_pa(&self) -> f32 {
         self.p_d_pa
+    }
+
+    /// The pressure loop's duty command u of (61) at the last tick, before
+    /// the PWM's minimum pulse and carry; 0 while an override drives the
+    /// valves. This is the duty the samples report.
+    pub fn duty_cmd(&self) -> f32 {
+        self.duty_cmd
     }
 
     /// Duty the valves deliver in the current PWM period.
@@ -284,7 +293,7 @@ impl Node {
                     let sample = NodeSample {
                         contraction_m: x,
                         pressure_pa: p,
-                        duty: self.pwm.applied_duty(),
+                        duty_cmd: self.duty_cmd,
                         sync: counter,
                         status: self.status(),
                     };
@@ -399,6 +408,7 @@ impl Node {
                     .step(now_us, p, x, &setpoint, self.pwm.applied_duty());
                 self.p_d_pa = out.p_d_pa;
                 self.duty_saturated = out.saturated;
+                self.duty_cmd = out.duty;
                 self.pwm.set_override(None);
                 self.pwm.set_duty(out.duty);
             }
@@ -408,6 +418,7 @@ impl Node {
                         .observe(now_us, p, x, self.pwm.applied_duty());
                 }
                 self.pressure_loop.reset_adaptation();
+                self.duty_cmd = 0.0;
                 self.pwm.set_duty(0.0);
                 self.pwm
                     .set_override(Some(action.unwrap_or(Override::Hold)));

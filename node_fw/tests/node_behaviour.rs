@@ -337,3 +337,54 @@ fn any_bytes_on_any_identifier_never_panic_the_node() {
         drain(&mut node);
     }
 }
+
+#[test]
+fn samples_carry_the_loops_duty_command_not_the_pwms_applied_duty() {
+    let mut node = operational(NodeConfig::new(me()));
+    let mut sync = SyncCounter::FIRST;
+    let mut t = 0u64;
+    let mut differs = 0;
+    let mut samples = 0;
+    for k in 0..200u32 {
+        // Expected: the command of the last tick before this SYNC.
+        let (commanded, applied) = (node.duty_cmd(), node.applied_duty());
+        deliver(&mut node, Message::Sync(sync), t);
+        for m in drain(&mut node) {
+            if let Message::Sample(_, s) = m {
+                samples += 1;
+                assert!(
+                    (s.duty_cmd - commanded).abs() <= 0.5e-4 + 1e-6,
+                    "cycle {k}: sample {} against command {commanded}",
+                    s.duty_cmd
+                );
+                if (commanded - applied).abs() > 0.01 {
+                    differs += 1;
+                }
+            }
+        }
+        // Just below p_d: a small fill command, below the PWM's minimum pulse.
+        deliver(
+            &mut node,
+            setpoint(sync, 2e5, SetpointMode::Control),
+            t + 300,
+        );
+        for _ in 0..2 {
+            node.tick(t, Ok(2e5 - 300.0 * (k % 3) as f32), Ok(0.06));
+            node.valve_commands(t);
+            t += 1_000;
+        }
+        sync = sync.next();
+    }
+    assert_eq!(samples, 200);
+    assert!(
+        differs > 20,
+        "the command and the applied duty differ in only {differs} of 200 samples"
+    );
+    // Under an override the command is 0, whatever the PWM does.
+    deliver(&mut node, Message::Sync(sync), t);
+    drain(&mut node);
+    deliver(&mut node, setpoint(sync, 2e5, SetpointMode::Vent), t + 300);
+    node.tick(t + 1_000, Ok(2e5), Ok(0.06));
+    assert_eq!(node.duty_cmd(), 0.0);
+    assert_eq!(node.applied_duty(), -1.0);
+}

@@ -7,8 +7,13 @@ use crate::signal::Signal;
 
 /// Version of this wire protocol; a node reports it in every heartbeat.
 ///
-/// Bump it whenever a layout, scale or range of any message changes.
-pub const PROTOCOL_VERSION: u8 = 1;
+/// Bump it whenever a layout, scale, range or meaning of any message changes.
+///
+/// | version | change |
+/// |---|---|
+/// | 1 | first version; the sample's `duty` was the duty the PWM applied in its current period |
+/// | 2 | the sample carries the pressure loop's duty command `duty_cmd` instead (same bits and scale) |
+pub const PROTOCOL_VERSION: u8 = 2;
 
 pub(crate) const HEARTBEAT_SIGNALS: [Signal; 2] = [
     Signal {

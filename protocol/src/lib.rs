@@ -15,7 +15,7 @@
 //! | [`NmtCommand`] | `0x000` | 2 | command specifier, node id (0 = all) |
 //! | SYNC ([`SyncCounter`]) | `0x080` | 1 | counter 1..=240 |
 //! | [`Emergency`] | `0x080 + n` | 8 | error code, error register, 5 bytes node data |
-//! | [`NodeSample`] | `0x180 + n` | 8 | contraction, pressure, duty, SYNC counter, flags |
+//! | [`NodeSample`] | `0x180 + n` | 8 | contraction, pressure, duty command, SYNC counter, flags |
 //! | [`NodeSetpoint`] | `0x200 + n` | 8 | p_d, ṗ_dc, coupling f_tᵀz2, SYNC counter, mode |
 //! | [`Heartbeat`] | `0x700 + n` | 2 | NMT state, protocol version |
 //!

@@ -47,9 +47,11 @@ pub(crate) const SAMPLE_SIGNALS: [Signal; 10] = [
         raw_min: -5_000,
         raw_max: 32_500,
     },
-    // Applied duty, 1e-4 per count, -1 (exhaust fully open) ..= +1 (fill fully open).
+    // Duty command u of the pressure loop (the paper's (61)), before the
+    // PWM's minimum pulse and carry; 1e-4 per count, -1 (exhaust fully open)
+    // ..= +1 (fill fully open).
     Signal {
-        name: "duty",
+        name: "duty_cmd",
         unit: "",
         start_bit: 32,
         bits: 16,
@@ -96,7 +98,7 @@ bitflags! {
 /// |---|---|---|---|---|
 /// | `contraction_m` | `contraction` | m | 5 µm | 0 ..= 0.3 |
 /// | `pressure_pa` | `pressure` | Pa (gauge) | 20 Pa | −100 000 ..= 650 000 |
-/// | `duty` | `duty` | 1 | 1e-4 | −1 ..= 1 |
+/// | `duty_cmd` | `duty_cmd` | 1 | 1e-4 | −1 ..= 1 |
 /// | `sync` | `sync_counter` | – | 1 | 1 ..= 240 |
 /// | `status` | `flag_*` | – | bit | 6 flags |
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -105,9 +107,12 @@ pub struct NodeSample {
     pub contraction_m: f32,
     /// Chamber gauge pressure, Pa.
     pub pressure_pa: f32,
-    /// Duty applied in the last PWM period: positive opens the fill valve,
-    /// negative the exhaust valve.
-    pub duty: f32,
+    /// Duty command u of the pressure loop at its last tick (the paper's
+    /// (61)), before the PWM turns it into pulses (minimum pulse, carry of
+    /// the remainder, delay compensation): positive opens the fill valve,
+    /// negative the exhaust valve; 0 while an override (hold, vent, safe
+    /// state) drives the valves.
+    pub duty_cmd: f32,
     /// The SYNC this sample answers.
     pub sync: SyncCounter,
     /// Node status.
@@ -119,7 +124,7 @@ impl NodeSample {
         let q = [
             SAMPLE_SIGNALS[0].quantize(self.contraction_m),
             SAMPLE_SIGNALS[1].quantize(self.pressure_pa),
-            SAMPLE_SIGNALS[2].quantize(self.duty),
+            SAMPLE_SIGNALS[2].quantize(self.duty_cmd),
         ];
         let saturated = crate::message::saturation_mask(&q);
         let mut raw = [0i64; 10];
@@ -139,7 +144,7 @@ impl NodeSample {
         Ok(Self {
             contraction_m: SAMPLE_SIGNALS[0].physical_f32(raw[0]),
             pressure_pa: SAMPLE_SIGNALS[1].physical_f32(raw[1]),
-            duty: SAMPLE_SIGNALS[2].physical_f32(raw[2]),
+            duty_cmd: SAMPLE_SIGNALS[2].physical_f32(raw[2]),
             sync: counter_from_raw(MessageKind::Sample, "sync_counter", raw[3])?,
             status: StatusFlags::from_bits_retain(status),
         })

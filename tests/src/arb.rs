@@ -59,10 +59,10 @@ pub fn sample() -> impl Strategy<Value = NodeSample> {
         any::<u8>(),
     )
         .prop_map(
-            |(contraction_m, pressure_pa, duty, sync, status)| NodeSample {
+            |(contraction_m, pressure_pa, duty_cmd, sync, status)| NodeSample {
                 contraction_m,
                 pressure_pa,
-                duty,
+                duty_cmd,
                 sync,
                 status: StatusFlags::from_bits_truncate(status),
             },

@@ -120,7 +120,7 @@ fn every_protocol_message() -> Vec<Message> {
             NodeSample {
                 contraction_m: 0.0,
                 pressure_pa: 0.0,
-                duty: 0.0,
+                duty_cmd: 0.0,
                 sync,
                 status: StatusFlags::empty(),
             },
@@ -160,6 +160,18 @@ fn dbc_has_exactly_one_message_per_protocol_identifier_with_name_and_length() {
         .collect();
     assert_eq!(rust.len(), 2 + 4 * usize::from(NodeId::MAX));
     assert_eq!(file, rust);
+}
+
+#[test]
+fn dbc_version_names_the_protocol_version_the_nodes_report() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../protocol/pamrig.dbc");
+    let text = std::fs::read_to_string(path).expect("read pamrig.dbc");
+    let first = text.lines().next().unwrap_or_default();
+    let expected = format!(
+        "VERSION \"pamrig-protocol {}\"",
+        pamrig_protocol::PROTOCOL_VERSION
+    );
+    assert_eq!(first, expected);
 }
 
 #[test]

@@ -73,7 +73,7 @@ proptest! {
         let fields: [(&str, f32, f32); 3] = [
             ("contraction", s.contraction_m, back.contraction_m),
             ("pressure", s.pressure_pa, back.pressure_pa),
-            ("duty", s.duty, back.duty),
+            ("duty_cmd", s.duty_cmd, back.duty_cmd),
         ];
         for ((name, sent, got), signal) in fields.into_iter().zip(sig) {
             if check_field(signal, name, sent, got, &encoded.saturated)? {

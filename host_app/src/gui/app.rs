@@ -334,7 +334,7 @@ impl PamrigApp {
                     "p, kPa",
                     "p_d, kPa",
                     "x, mm",
-                    "duty",
+                    "u (cmd)",
                     "d_c2, kPa/s",
                     "faults",
                     "",
@@ -362,7 +362,7 @@ impl PamrigApp {
                                     .map_or("–".to_owned(), |p| format!("{:.1}", p * 1e-3)),
                             );
                             ui.label(format!("{:.2}", s.contraction_m * 1e3));
-                            ui.label(format!("{:+.1} %", s.duty * 100.0));
+                            ui.label(format!("{:+.1} %", s.duty_cmd * 100.0));
                         }
                         None => {
                             for _ in 0..4 {

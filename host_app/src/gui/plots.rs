@@ -160,7 +160,7 @@ impl TimePlots {
             ),
             (
                 "duty",
-                "duty, %",
+                "duty command u, %",
                 (0..3)
                     .map(|i| {
                         series(&format!("u{}", i + 1), MUSCLE_COLORS[i], move |r| {

@@ -85,7 +85,7 @@ impl SyntheticRig {
             let sample = NodeSample {
                 contraction_m: contraction as f32,
                 pressure_pa: p as f32,
-                duty: duty as f32,
+                duty_cmd: duty as f32,
                 sync: self.sync,
                 status: StatusFlags::empty(),
             };
@@ -103,7 +103,7 @@ impl SyntheticRig {
                 nmt: "operational".to_owned(),
                 p_pa: f64::from(sample.pressure_pa),
                 p_d_pa: f64::from(setpoint.p_d_pa),
-                duty: f64::from(sample.duty),
+                duty_cmd: f64::from(sample.duty_cmd),
                 contraction_m: f64::from(sample.contraction_m),
                 heartbeat_age_s: (c % SLOW_EVERY) as f64 * SYNC_PERIOD_NS as f64 * 1e-9,
                 faults: Vec::new(),

@@ -84,7 +84,7 @@ fn node(n: u8) -> NodeStatus {
         nmt: "operational".to_owned(),
         p_pa: 250_000.0 + f64::from(n),
         p_d_pa: 251_000.5,
-        duty: 0.123_456_789_012_345_6 * f64::from(n),
+        duty_cmd: 0.123_456_789_012_345_6 * f64::from(n),
         contraction_m: 0.06,
         heartbeat_age_s: 0.05,
         faults: if n == 2 {

@@ -113,7 +113,7 @@ impl Topic {
                                 "nmt": {"type": "string", "description": "NMT state"},
                                 "p_pa": num("measured pressure, Pa gauge"),
                                 "p_d_pa": num("desired pressure, Pa gauge"),
-                                "duty": num("valve duty, −1..1 (the one the indexes use)"),
+                                "duty_cmd": num("duty command u of the pressure loop, −1..1 (+ fill, − exhaust): the duty the indexes use"),
                                 "contraction_m": num("muscle contraction, m"),
                                 "heartbeat_age_s": num("time since the last heartbeat, s"),
                                 "faults": {"type": "array", "items": {"type": "string"}},
@@ -549,9 +549,10 @@ pub struct NodeStatus {
     /// Desired pressure, Pa gauge.
     #[serde(deserialize_with = "nullable")]
     pub p_d_pa: f64,
-    /// Valve duty, −1..1: exactly the duty fed to the Table I indexes.
+    /// The node's duty command u of (61), −1..1 (+ fill, − exhaust), as its
+    /// sample reported it: exactly the duty fed to the Table I indexes.
     #[serde(deserialize_with = "nullable")]
-    pub duty: f64,
+    pub duty_cmd: f64,
     /// Muscle contraction, m.
     #[serde(deserialize_with = "nullable")]
     pub contraction_m: f64,
