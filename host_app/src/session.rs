@@ -11,7 +11,10 @@
 //! or that missed `max_missed` samples in a row, is lost; the session then
 //! sends every node to its safe state (NMT Stop) and stays faulted until
 //! [`Session::start`] is called again. [`Session::estop`] does the same on
-//! request.
+//! request. A node whose heartbeat reports another protocol version than
+//! the host's ([`PROTOCOL_VERSION`]) cannot be read: [`Session::boot`]
+//! refuses it, its samples are counted as rejected, and one that appears
+//! later (a node reflashed and booted again) is lost like a silent one.
 //!
 //! Every frame sent and received passes the session's [`FrameTap`], which is
 //! how the MCAP recorder sees the traffic.
@@ -21,7 +24,7 @@ use std::time::{Duration, Instant};
 use nalgebra::Vector3;
 use pamrig_protocol::{
     Message, NmtCommand, NmtCommandSpecifier, NmtState, NmtTarget, NodeId, NodeSample,
-    NodeSetpoint, SetpointMode, StatusFlags, SyncCounter,
+    NodeSetpoint, PROTOCOL_VERSION, SetpointMode, StatusFlags, SyncCounter,
 };
 use pamrig_sim::PlantFile;
 use pamrig_sim::bus::{BusConfig, BusLoadMeter, VirtualBus, VirtualEndpoint};
@@ -370,6 +373,8 @@ pub struct NodeView {
     pub nmt: Option<NmtState>,
     /// Time of its last heartbeat, s (link clock).
     pub heartbeat_at_s: Option<f64>,
+    /// The protocol version its last heartbeat reported.
+    pub protocol_version: Option<u8>,
     /// Its last sample.
     pub sample: Option<NodeSample>,
     /// Whether the sample of this cycle arrived.
@@ -415,6 +420,11 @@ impl NodeView {
     pub fn heartbeat_age_s(&self, now_s: f64) -> Option<f64> {
         self.heartbeat_at_s.map(|t| (now_s - t).max(0.0))
     }
+
+    /// The protocol version the node reported, if it is not the host's.
+    pub fn foreign_protocol(&self) -> Option<u8> {
+        self.protocol_version.filter(|v| *v != PROTOCOL_VERSION)
+    }
 }
 
 /// Counters of the session.
@@ -457,6 +467,18 @@ pub enum SessionError {
     /// A node did not boot.
     #[error("node {0} sent no boot-up message or heartbeat within {1:.1} s")]
     NoBootUp(u8, f64),
+    /// A node speaks another version of the wire protocol.
+    #[error(
+        "node {node} speaks protocol version {node_version}, this host version {}: \
+         update the node's firmware or the host",
+        PROTOCOL_VERSION
+    )]
+    ProtocolVersion {
+        /// The node.
+        node: u8,
+        /// The version its heartbeat reported.
+        node_version: u8,
+    },
     /// The link failed.
     #[error(transparent)]
     Transport(#[from] TransportError),
@@ -583,6 +605,10 @@ impl Session {
             .and_then(|n| NODES.iter().position(|id| *id == n.get()));
         match (m, index) {
             // A sample of an earlier SYNC came too late for its cycle.
+            // A node of another protocol version lays its sample out differently.
+            (Message::Sample(..), Some(i)) if self.nodes[i].foreign_protocol().is_some() => {
+                self.stats.rejected_frames += 1;
+            }
             (Message::Sample(_, s), Some(i)) if s.sync == self.sync => {
                 self.nodes[i].sample = Some(s);
                 fresh[i] = true;
@@ -590,6 +616,7 @@ impl Session {
             (Message::Heartbeat(_, h), Some(i)) => {
                 self.nodes[i].nmt = Some(h.state);
                 self.nodes[i].heartbeat_at_s = Some(t_s);
+                self.nodes[i].protocol_version = Some(h.protocol_version);
             }
             (Message::Emergency(n, e), Some(i)) => {
                 let in_error = e.code != pamrig_protocol::ErrorCode::NO_ERROR;
@@ -616,6 +643,13 @@ impl Session {
         loop {
             self.cycle(None)?;
             if self.nodes.iter().all(|n| n.nmt.is_some()) {
+                if let Some((node, node_version)) = self
+                    .nodes
+                    .iter()
+                    .find_map(|n| n.foreign_protocol().map(|v| (n.id, v)))
+                {
+                    return Err(SessionError::ProtocolVersion { node, node_version });
+                }
                 self.state = SessionState::Ready;
                 return Ok(());
             }
@@ -819,6 +853,12 @@ impl Session {
                 lost.push(format!(
                     "node {}: {} consecutive samples missed",
                     n.id, n.missed_run
+                ));
+            }
+            if let Some(v) = n.foreign_protocol() {
+                lost.push(format!(
+                    "node {}: speaks protocol version {v}, the host {PROTOCOL_VERSION}, node lost",
+                    n.id
                 ));
             }
             match n.heartbeat_age_s(t_s) {

@@ -178,3 +178,83 @@ fn the_same_seed_gives_the_same_run() {
     let c = run_builtin(&other, |_| {}).unwrap();
     assert_ne!(a.indexes, c.indexes, "the seed must matter");
 }
+
+/// A frame as a node of protocol version `version` would send it.
+fn heartbeat_of_version(node: u8, state: NmtState, version: u8) -> socketcan::CanAnyFrame {
+    let m = pamrig_protocol::Message::Heartbeat(
+        pamrig_protocol::NodeId::new(node).unwrap(),
+        pamrig_protocol::Heartbeat {
+            state,
+            protocol_version: version,
+        },
+    );
+    socketcan::CanAnyFrame::from(m.encode::<socketcan::CanFrame>().unwrap().frame)
+}
+
+const OLD_VERSION: u8 = pamrig_protocol::PROTOCOL_VERSION - 1;
+
+#[test]
+fn a_node_of_an_older_protocol_version_is_refused_at_boot() {
+    use pamrig_sim::transport::Transport;
+    let plant = plant();
+    let rig = BuiltinRig::new(&plant, 0.002);
+    // Node 2 answers with the boot-up of the previous protocol version.
+    rig.bus().set_muted("node2", true);
+    let mut old = rig.bus().endpoint("old node 2");
+    old.send(&heartbeat_of_version(2, NmtState::BootUp, OLD_VERSION))
+        .unwrap();
+    let mut s = Session::new(Box::new(rig), Supervision::default());
+    match s.boot(1.0) {
+        Err(pamrig::session::SessionError::ProtocolVersion { node, node_version }) => {
+            assert_eq!((node, node_version), (2, OLD_VERSION));
+        }
+        other => panic!("booted with a node of version {OLD_VERSION}: {other:?}"),
+    }
+    assert_ne!(s.state(), SessionState::Ready);
+    assert_eq!(s.nodes()[1].foreign_protocol(), Some(OLD_VERSION));
+    assert_eq!(s.nodes()[0].foreign_protocol(), None);
+}
+
+#[test]
+fn a_node_reflashed_to_an_older_protocol_mid_run_is_lost_and_its_samples_are_not_read() {
+    use pamrig_sim::transport::Transport;
+    let mut s = running_session(Supervision::default());
+    let r = hold_reference();
+    for _ in 0..50 {
+        s.cycle(Some(&r)).unwrap();
+    }
+    assert_eq!(s.state(), SessionState::Running);
+    let bus = s.link().rig().unwrap().bus();
+    bus.set_muted("node2", true);
+    let mut old = bus.endpoint("old node 2");
+    old.send(&heartbeat_of_version(2, NmtState::Operational, OLD_VERSION))
+        .unwrap();
+    let sample = pamrig_protocol::Message::Sample(
+        pamrig_protocol::NodeId::new(2).unwrap(),
+        pamrig_protocol::NodeSample {
+            contraction_m: 0.06,
+            pressure_pa: 1e5,
+            duty_cmd: 0.5,
+            sync: pamrig_protocol::SyncCounter::FIRST,
+            status: pamrig_protocol::StatusFlags::empty(),
+        },
+    );
+    old.send(&socketcan::CanAnyFrame::from(
+        sample.encode::<socketcan::CanFrame>().unwrap().frame,
+    ))
+    .unwrap();
+    let rejected_before = s.stats().rejected_frames;
+    s.cycle(Some(&r)).unwrap();
+    assert_eq!(s.state(), SessionState::Faulted);
+    assert!(
+        s.faults()
+            .iter()
+            .any(|f| f.starts_with("node 2: speaks protocol version")),
+        "{:?}",
+        s.faults()
+    );
+    assert_eq!(s.stats().rejected_frames, rejected_before + 1);
+    let states = rig_states(&s);
+    assert_eq!(states[0], NmtState::Stopped);
+    assert_eq!(states[2], NmtState::Stopped);
+}
