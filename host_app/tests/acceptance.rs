@@ -59,10 +59,13 @@ fn below(what: &str, got: [f64; 2], bound: [f64; 2]) {
 }
 
 /// 3°/5°, 15 s, 60 s. The paper's DIARC: L2[e] ≤ (0.0514, 0.0842) — met on the default plant
-/// (0.032, 0.069) and asserted there; e_M ≤ (0.1406, 0.2477), e_F ≤ (0.1133, 0.2215), c_u ≤ 0.1
-/// — not met (default plant: e_M (0.25, 0.33), e_F (0.110, 0.254), c_u ≤ 0.33); this holds the
-/// measured levels on every plant with a margin, and that DIARC beats DARC on every error
-/// index, as in the paper.
+/// (0.031, 0.069) and asserted there; e_M ≤ (0.1406, 0.2477), e_F ≤ (0.1133, 0.2215) — not met
+/// (default plant: e_M (0.26, 0.32), e_F (0.103, 0.249)); c_u ≤ 0.1 of the duty command, with
+/// the nodes' 64-fold ADC oversampling — met on valve 3 (0.082, 0.075, 0.078 on the default
+/// plant and variants A, B) and asserted there, not on valves 1 and 2 (default (0.132, 0.116),
+/// variant A (0.107, 0.119), variant B (0.140, 0.130)), held at 0.18 (the largest, 0.140, plus
+/// 30 %). This holds the measured levels on every plant with a margin, and that DIARC beats
+/// DARC on every error index, as in the paper.
 #[test]
 fn sine_15_s_diarc_beats_darc_on_every_plant() {
     for name in PLANTS {
@@ -87,7 +90,7 @@ fn sine_15_s_diarc_beats_darc_on_every_plant() {
         below(&format!("{name} DIARC e_M"), diarc.e_m_deg, [0.5, 0.45]);
         below(&format!("{name} DIARC e_F"), diarc.e_f_deg, [0.35, 0.4]);
         assert!(
-            diarc.c_u.iter().all(|c| *c <= 0.45),
+            diarc.c_u[0] <= 0.18 && diarc.c_u[1] <= 0.18 && diarc.c_u[2] <= 0.1,
             "{name} c_u {:?}",
             diarc.c_u
         );
@@ -175,8 +178,8 @@ fn the_error_returns_to_its_band_after_dither() {
 }
 
 /// Smooth step to (3°, 5°): the paper's steady-state |e| ≤ 0.011° (the sensors' resolution) is
-/// not met; measured (0.017, 0.016)° on the default plant, up to 0.020° on the variants. This
-/// holds the measured level.
+/// met on the default plant (0.0075, 0.0062)° and on variant B (0.0094, 0.0069)° and asserted
+/// there; not about θx on variant A (0.0121, 0.0109)°, held at 0.016°.
 #[test]
 fn a_smooth_step_settles() {
     for name in PLANTS {
@@ -188,7 +191,12 @@ fn a_smooth_step_settles() {
         };
         let r = run(&spec(ControllerKind::Diarc, step, plant(name), 10.0)).indexes;
         // e_F of a run without a period is over its last tenth: the last second, 6 s after the step.
-        below(&format!("{name} steady state"), r.e_f_deg, [0.03, 0.03]);
+        let bound = if name == "variant_a" {
+            [0.016, 0.016]
+        } else {
+            [0.011, 0.011]
+        };
+        below(&format!("{name} steady state"), r.e_f_deg, bound);
     }
 }
 
@@ -209,13 +217,19 @@ fn the_varying_sine_is_followed() {
 }
 
 /// 5 s period with MHE4-size valves: the paper's e_F ≤ (0.2261, 0.2897) is not met (measured
-/// (0.27, 0.47)); this holds the measured level. With the model's friction at the desired
-/// velocity (`friction_velocity = "desired"`) θx meets it; θy does not.
+/// (0.25, 0.43)); this holds the measured level. With the model's friction at the desired
+/// velocity (`friction_velocity = "desired"`) θx meets it; θy does not. The paper's c_u ≤ 0.1
+/// of the duty command is met (0.097, 0.079, 0.062) and asserted.
 #[test]
 fn a_5_s_sine_with_larger_valves() {
     let mut s = spec(ControllerKind::Diarc, paper_sine(5.0), plant("mhe4"), 30.0);
     let r = run(&s);
     below("MHE4 e_F", r.indexes.e_f_deg, [0.35, 0.6]);
+    assert!(
+        r.indexes.c_u.iter().all(|c| *c <= 0.1),
+        "MHE4 c_u {:?}",
+        r.indexes.c_u
+    );
     s.config.gains.friction_velocity = FrictionVelocity::Desired;
     let r = run(&s);
     below(
