@@ -195,7 +195,6 @@ const OLD_VERSION: u8 = pamrig_protocol::PROTOCOL_VERSION - 1;
 
 #[test]
 fn a_node_of_an_older_protocol_version_is_refused_at_boot() {
-    use pamrig_sim::transport::Transport;
     let plant = plant();
     let rig = BuiltinRig::new(&plant, 0.002);
     // Node 2 answers with the boot-up of the previous protocol version.
@@ -217,7 +216,6 @@ fn a_node_of_an_older_protocol_version_is_refused_at_boot() {
 
 #[test]
 fn a_node_reflashed_to_an_older_protocol_mid_run_is_lost_and_its_samples_are_not_read() {
-    use pamrig_sim::transport::Transport;
     let mut s = running_session(Supervision::default());
     let r = hold_reference();
     for _ in 0..50 {
