@@ -63,6 +63,19 @@ fn closed_loop(c: &mut Criterion) {
         group.bench_function(format!("one_simulated_second/{name}"), |b| {
             b.iter(|| std::hint::black_box(run_builtin(&spec, |_| {}).unwrap().indexes))
         });
+        if mode == pamrig_sim::params::ValveMode::Pwm {
+            // The same with one ADC conversion per reading: what the nodes'
+            // oversampling costs the simulation.
+            group.bench_function(format!("one_simulated_second/{name}_one_conversion"), |b| {
+                b.iter(|| {
+                    let mut link =
+                        pamrig::session::BuiltinRig::new(&spec.plant, spec.sync_period_s);
+                    link.rig_mut().reconfigure_nodes(|c| c.adc_oversampling = 1);
+                    let r = pamrig::runner::run_on(&spec, Box::new(link), None, |_| {});
+                    std::hint::black_box(r.unwrap().indexes)
+                })
+            });
+        }
     }
     group.finish();
 }

@@ -15,10 +15,12 @@ use crate::node::{Node, SensorFault};
 ///
 /// A reading is the mean of [`NodeConfig::adc_oversampling`] conversions
 /// taken at the start of the tick (on an STM32G4 the hardware oversampler
-/// with that ratio and no shift, divided by the ratio); a board sets its ADC
-/// up from the configuration before the first [`service`].
+/// at that ratio, its sum divided by the ratio; see [`ADC_OVERSAMPLING`]);
+/// a board sets its ADC up from the configuration before the first
+/// [`service`].
 ///
 /// [`NodeConfig::adc_oversampling`]: crate::config::NodeConfig::adc_oversampling
+/// [`ADC_OVERSAMPLING`]: crate::config::ADC_OVERSAMPLING
 pub trait PressureSensor {
     /// Chamber gauge pressure, Pa: the mean of the configured number of
     /// conversions, or why it cannot be read.
