@@ -549,7 +549,7 @@ mod figures {
             },
             Figure {
                 stem: "duties",
-                title: "Valve duties",
+                title: "Duty commands u",
                 grid: (3, 1),
                 panels: duties,
             },
