@@ -53,7 +53,8 @@ impl IndexAccumulator {
         }
     }
 
-    /// One sample: tracking error per axis (rad) and duty per valve. A sample with any
+    /// One sample: tracking error per axis (rad) and duty per valve (the nodes' duty
+    /// command u of (61), as their samples report it). A sample with any
     /// non-finite value is counted as rejected and otherwise ignored; Δu then runs from the
     /// last accepted sample.
     pub fn push(&mut self, error_rad: [f64; 2], duty: [f64; 3]) {
@@ -136,9 +137,9 @@ pub struct Indexes {
     pub e_m_deg: [f64; 2],
     /// e_F = max |e| over the final period, degrees.
     pub e_f_deg: [f64; 2],
-    /// L2[u] = RMS of the duty.
+    /// L2[u] = RMS of the duty command u.
     pub l2_u: [f64; 3],
-    /// c_u = L2[Δu] / L2[u], the control's chattering (0 when L2[u] = 0).
+    /// c_u = L2[Δu] / L2[u], the duty command's chattering (0 when L2[u] = 0).
     pub c_u: [f64; 3],
     /// Accepted samples N.
     pub samples: u64,
