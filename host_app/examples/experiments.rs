@@ -1,10 +1,25 @@
 //! Runs the Sec. V experiments on every plant file and prints a Markdown table:
-//! `cargo run --release -p pamrig --example experiments`.
+//! `cargo run --release -p pamrig --example experiments [-- --calibrated]`; with
+//! `--calibrated` each run's plant is first calibrated (`pamrig calibrate`) and the
+//! controller gets the fitted nominal model.
 #![allow(clippy::unwrap_used, clippy::print_stdout, missing_docs)]
-use pamrig::control::config::ControllerKind;
+use std::sync::atomic::AtomicBool;
+
+use pamrig::calibrate::{CalibrationSpec, calibrate_on};
+use pamrig::control::config::{ControllerConfig, ControllerKind};
 use pamrig::control::trajectory::Trajectory;
+use pamrig::nominal_file::NominalFile;
 use pamrig::runner::{RunSpec, run_builtin};
+use pamrig::session::BuiltinRig;
 use pamrig_sim::PlantFile;
+
+/// The nominal model `pamrig calibrate` fits on `plant`.
+fn calibration(plant: &PlantFile) -> NominalFile {
+    let spec = CalibrationSpec::new(plant.nominal.clone(), ControllerConfig::paper().unwrap());
+    let link = BuiltinRig::new(plant, spec.sync_period_s);
+    let cal = calibrate_on(&spec, Box::new(link), &AtomicBool::new(false), |_| {}).unwrap();
+    cal.nominal_file(&plant.nominal, "experiments")
+}
 
 fn plant(name: &str) -> PlantFile {
     let path = format!("{}/../sim/plants/{name}.toml", env!("CARGO_MANIFEST_DIR"));
@@ -20,6 +35,7 @@ fn sine(period_s: f64) -> Trajectory {
 }
 
 fn main() {
+    let calibrated = std::env::args().any(|a| a == "--calibrated");
     let step = Trajectory::SmoothStep {
         from_rad: [0.0, 0.0],
         to_rad: [3f64.to_radians(), 5f64.to_radians()],
@@ -80,9 +96,12 @@ fn main() {
         let baseline = case.1 == ControllerKind::Diarc
             && case.0.contains("sine 15 s")
             && !case.0.contains("MPa");
+        let nominal = calibrated.then(|| calibration(&case.3));
         let mut off = RunSpec::paper(case.1, case.2, case.3.clone(), case.4).unwrap();
         off.config.diarc.freeze = true;
-        let on = RunSpec::paper(case.1, case.2, case.3, case.4).unwrap();
+        off.nominal.clone_from(&nominal);
+        let mut on = RunSpec::paper(case.1, case.2, case.3, case.4).unwrap();
+        on.nominal = nominal;
         let label = match case.1 {
             ControllerKind::Diarc => "DIARC",
             ControllerKind::Darc => "DARC",

@@ -25,7 +25,9 @@ fn main() {
             Ok(path) => PlantFile::load(std::path::Path::new(&path)).unwrap(),
             Err(_) => PlantFile::default_plant().unwrap(),
         },
-        nominal: None,
+        nominal: std::env::var("NOMINAL")
+            .ok()
+            .map(|p| pamrig::nominal_file::NominalFile::load(std::path::Path::new(&p)).unwrap()),
         sync_period_s: 0.002,
         max_missed: 10,
         trace_every: args.get(4).and_then(|e| e.parse().ok()).unwrap_or(100),

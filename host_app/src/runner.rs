@@ -192,10 +192,10 @@ pub fn metadata(spec: &RunSpec, plant_name: &str) -> BTreeMap<String, String> {
     put("seed", spec.plant.seed.to_string());
     let space = crate::control::parameters::ParameterSpace::for_model(
         &spec.config.diarc,
-        &spec
-            .nominal
-            .as_ref()
-            .map_or_else(|| NominalModel::new(&spec.plant.nominal), NominalFile::nominal_model),
+        &spec.nominal.as_ref().map_or_else(
+            || NominalModel::new(&spec.plant.nominal),
+            NominalFile::nominal_model,
+        ),
     );
     let list =
         |v: &nalgebra::SVector<f64, 8>| serde_json::to_string(v.as_slice()).unwrap_or_default();

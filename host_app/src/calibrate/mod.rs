@@ -214,6 +214,10 @@ pub fn calibrate_on(
     session.start()?;
     session.cycle(None)?;
     let mut config = spec.config.clone();
+    // The controller only holds and moves the platform here: β̂ stays at the
+    // nominal model so what the calibration sees does not depend on what an
+    // estimator learned on the way.
+    config.diarc.freeze = true;
     config.allocation.null_space_pa = plan.segments.first().map_or(1e5, |s| s.null_space_pa[0]);
     session.run(Controller::new(
         ControllerKind::Diarc,
