@@ -375,6 +375,13 @@ pub fn run_on(
     })
 }
 
+impl BetaSummary {
+    /// The largest of [`BetaSummary::final_period_motion`].
+    pub fn largest_final_period_motion(&self) -> f64 {
+        self.final_period_motion.iter().fold(0.0, |m, v| m.max(*v))
+    }
+}
+
 /// β̂_t's last value and its motion over `recent` (the final period).
 fn beta_summary(session: &Session, recent: &std::collections::VecDeque<[f64; 8]>) -> BetaSummary {
     let last = recent.back().copied().unwrap_or([0.0; 8]);

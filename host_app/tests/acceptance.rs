@@ -149,11 +149,7 @@ fn sine_15_s_the_estimator_learns_on_every_plant() {
             gate > 0.9,
             "{name}: the estimator moved in {gate:.2} of the samples"
         );
-        let worst = learning
-            .beta
-            .final_period_motion
-            .iter()
-            .fold(0.0, |m: f64, v| m.max(*v));
+        let worst = learning.beta.largest_final_period_motion();
         assert!(
             worst <= 0.2,
             "{name}: β̂ moved {worst:.2} of its range over the last period"
@@ -199,11 +195,7 @@ fn after_calibration_the_papers_l2_and_e_f_are_met_and_the_estimates_settle() {
                 f.l2_e_deg[axis]
             );
         }
-        let worst = learning
-            .beta
-            .final_period_motion
-            .iter()
-            .fold(0.0, |m: f64, v| m.max(*v));
+        let worst = learning.beta.largest_final_period_motion();
         assert!(
             worst <= 0.1,
             "{name}: β̂ moved {worst:.2} of its range over the last period"
