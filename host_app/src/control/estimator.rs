@@ -202,6 +202,17 @@ impl CompositeEstimator {
         self.tau_f += (tau - self.tau_f) * a;
         self.phi_f += (phi - self.phi_f) * a;
         let y1 = self.tau_f - momentum_rate_f - self.known_f;
+        if !(y1.iter().chain(self.phi_f.iter()).all(|v| v.is_finite())
+            && phi_force
+                .iter()
+                .chain(phi_area.iter())
+                .all(|v| v.is_finite()))
+        {
+            // A reading that is not a number (a forward-kinematics failure)
+            // must not poison R: the filters start again from the next one.
+            self.started = false;
+            return;
+        }
         self.last_y1 = y1;
         self.eta1 = (self.phi_f * self.beta_n - y1).norm();
         self.updates += 1;
@@ -472,6 +483,30 @@ mod tests {
                 assert!(est.beta_n[i] >= est.lower_n[i] && est.beta_n[i] <= est.upper_n[i]);
             }
         }
+    }
+
+    #[test]
+    fn a_reading_that_is_not_a_number_leaves_the_estimator_working() {
+        let (model, mut est) = setup([1.0, 0.0002, 2.5e6]);
+        let dt = 0.002;
+        let truth = Beta::from_column_slice(&[0.8, -0.5, 0.0, 0.0, 0.0, 0.0, 20.0, 0.0]);
+        for k in 0..20_000 {
+            let m = motion(f64::from(k) * dt);
+            let terms = model.terms(&m.theta, &m.theta_dot, &m.p);
+            let tau = terms.m * m.theta_ddot
+                + terms.c * m.theta_dot
+                + terms.g
+                + terms.friction
+                + terms.phi * truth;
+            let theta_dot = if k % 997 == 0 {
+                Vector2::new(f64::NAN, 0.0)
+            } else {
+                m.theta_dot
+            };
+            est.update(dt, &terms, &tau, &theta_dot);
+        }
+        assert!(est.r_data.iter().all(|v| v.is_finite()));
+        assert!((est.beta()[6] - 20.0).abs() < 2.0, "{}", est.beta()[6]);
     }
 
     #[test]
