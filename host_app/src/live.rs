@@ -697,12 +697,7 @@ impl LiveLoop {
     fn apply_bus_faults(&mut self) {
         let t_s = self.session.time_s();
         if let Some(rig) = self.session.link_mut().rig_mut() {
-            let bus = rig.bus().clone();
-            rig.rig_mut().plant_mut().faults_mut().apply_to_bus(
-                t_s,
-                &bus,
-                ["node1", "node2", "node3"],
-            );
+            rig.apply_bus_faults(t_s);
         }
     }
 

@@ -284,6 +284,11 @@ pub fn run_on(
         } else {
             spec.trajectory.at(t)
         };
+        // The plant file's bus faults, as the GUI's loop applies them.
+        let now_s = session.time_s();
+        if let Some(rig) = session.link_mut().rig_mut() {
+            rig.apply_bus_faults(now_s);
+        }
         let cycle = session.cycle(Some(&reference))?;
         if cycle.state != SessionState::Running {
             aborted = Some(format!(

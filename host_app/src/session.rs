@@ -38,6 +38,9 @@ use crate::control::trajectory::Reference;
 /// The driver nodes' ids, muscle 1..3.
 pub const NODES: [u8; 3] = [1, 2, 3];
 
+/// The built-in rig's bus endpoints of nodes 1–3.
+const NODE_ENDPOINTS: [&str; 3] = ["node1", "node2", "node3"];
+
 /// Heartbeat period the nodes use, s.
 pub const HEARTBEAT_PERIOD_S: f64 = 0.1;
 
@@ -100,9 +103,9 @@ impl BuiltinRig {
             ..BusConfig::default()
         });
         let port = bus.endpoint("host");
-        let ports: Vec<Box<dyn Transport>> = NODES
+        let ports: Vec<Box<dyn Transport>> = NODE_ENDPOINTS
             .iter()
-            .map(|n| Box::new(bus.endpoint(&format!("node{n}"))) as Box<dyn Transport>)
+            .map(|name| Box::new(bus.endpoint(name)) as Box<dyn Transport>)
             .collect();
         let rig = Rig::new(plant, ports, sync_period_s);
         let meter = BusLoadMeter::new(&bus);
@@ -134,6 +137,16 @@ impl BuiltinRig {
     /// The in-process bus (frame loss, muted nodes, counters).
     pub fn bus(&self) -> &VirtualBus {
         &self.bus
+    }
+
+    /// Puts the plant's bus faults in force at `t_s` (frame loss, latency,
+    /// silenced nodes, random frames: the plant file's and those switched
+    /// at run time); whoever drives the rig calls it every cycle.
+    pub fn apply_bus_faults(&mut self, t_s: f64) {
+        self.rig
+            .plant_mut()
+            .faults_mut()
+            .apply_to_bus(t_s, &self.bus, NODE_ENDPOINTS);
     }
 }
 

@@ -257,3 +257,35 @@ fn a_node_reflashed_to_an_older_protocol_mid_run_is_lost_and_its_samples_are_not
     assert_eq!(states[0], NmtState::Stopped);
     assert_eq!(states[2], NmtState::Stopped);
 }
+
+#[test]
+fn a_plant_files_bus_faults_act_in_a_run() {
+    let mut plant = plant();
+    // Node 2 falls silent 1 s into the trajectory (plant time: settle 0.2 s + boot).
+    plant
+        .faults
+        .push(pamrig_sim::faults::FaultSpec::SilentNode {
+            node: 2,
+            start_s: 2.5,
+            end_s: 3.5,
+        });
+    let spec = RunSpec {
+        controller: ControllerKind::Diarc,
+        config: ControllerConfig::paper().unwrap(),
+        trajectory: Trajectory::paper_sine(),
+        duration_s: 4.0,
+        plant,
+        nominal: None,
+        sync_period_s: 0.002,
+        max_missed: 10,
+        trace_every: 0,
+        settle_s: 0.2,
+    };
+    let r = run_builtin(&spec, |_| {}).unwrap();
+    assert!(r.aborted.is_some(), "the silent node went unnoticed");
+    assert!(
+        r.faults.iter().any(|f| f.contains("node 2")),
+        "{:?}",
+        r.faults
+    );
+}
