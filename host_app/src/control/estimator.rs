@@ -392,6 +392,11 @@ mod tests {
         }
     }
 
+    /// τ of (5) for the truth `beta` on `motion`: dynamics of the estimator's own structure.
+    fn torque_obeying(terms: &Terms, m: &Motion, beta: &Beta) -> Vector2<f64> {
+        terms.m * m.theta_ddot + terms.c * m.theta_dot + terms.g + terms.friction + terms.phi * beta
+    }
+
     /// Torques that obey (14) exactly for a known β_t, on exciting motion.
     #[test]
     fn estimator_converges_on_dynamics_of_its_own_structure() {
@@ -402,11 +407,7 @@ mod tests {
         for k in 0..30_000 {
             let m = motion(f64::from(k) * dt);
             let terms = model.terms(&m.theta, &m.theta_dot, &m.p);
-            let tau = terms.m * m.theta_ddot
-                + terms.c * m.theta_dot
-                + terms.g
-                + terms.friction
-                + terms.phi * truth;
+            let tau = torque_obeying(&terms, &m, &truth);
             est.update(dt, &terms, &tau, &m.theta_dot);
             if k == 29_999 {
                 assert!(
@@ -493,11 +494,7 @@ mod tests {
         for k in 0..20_000 {
             let m = motion(f64::from(k) * dt);
             let terms = model.terms(&m.theta, &m.theta_dot, &m.p);
-            let tau = terms.m * m.theta_ddot
-                + terms.c * m.theta_dot
-                + terms.g
-                + terms.friction
-                + terms.phi * truth;
+            let tau = torque_obeying(&terms, &m, &truth);
             let theta_dot = if k % 997 == 0 {
                 Vector2::new(f64::NAN, 0.0)
             } else {
