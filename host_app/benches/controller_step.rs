@@ -58,7 +58,7 @@ fn closed_loop(c: &mut Criterion) {
             sync_period_s: 0.002,
             max_missed: 10,
             trace_every: 0,
-            settle_s: 0.0,
+            settle: pamrig::runner::Settle::fixed(0.0),
         };
         // One simulated second of the run (boot and start included).
         group.bench_function(format!("one_simulated_second/{name}"), |b| {

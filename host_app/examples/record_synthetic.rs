@@ -24,7 +24,7 @@ fn metadata(duration_s: &str) -> BTreeMap<String, String> {
         ("trajectory", "sine"),
         ("trajectory_period_s", "15"),
         ("sync_period_s", "0.002"),
-        ("settle_s", "0"),
+        ("settle_min_s", "0"),
         ("plant_name", "synthetic"),
         ("pamrig_version", env!("CARGO_PKG_VERSION")),
     ]

@@ -1,8 +1,9 @@
-//! Prints a closed-loop trace: `cargo run --release -p pamrig --example trace -- [diarc|darc] [seconds] [config.toml] [every]`.
+//! Prints a closed-loop trace: `cargo run --release -p pamrig --example trace -- [diarc|darc] [seconds] [config.toml] [every]`
+//! (environment: PLANT, NOMINAL files; SETTLE: a fixed hold, s; default: until settled).
 #![allow(clippy::unwrap_used, clippy::print_stdout, missing_docs)]
 use pamrig::control::config::{ControllerConfig, ControllerKind};
 use pamrig::control::trajectory::Trajectory;
-use pamrig::runner::{RunSpec, run_builtin};
+use pamrig::runner::{RunSpec, Settle, run_builtin};
 use pamrig_sim::PlantFile;
 
 fn main() {
@@ -31,7 +32,10 @@ fn main() {
         sync_period_s: 0.002,
         max_missed: 10,
         trace_every: args.get(4).and_then(|e| e.parse().ok()).unwrap_or(100),
-        settle_s: 3.0,
+        settle: std::env::var("SETTLE")
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .map_or_else(Settle::default, Settle::fixed),
     };
     let r = run_builtin(&spec, |_| {}).unwrap();
     for row in &r.trace {

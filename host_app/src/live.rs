@@ -30,6 +30,7 @@ use crate::control::controller::Controller;
 use crate::control::indexes::{IndexAccumulator, Indexes};
 use crate::control::model::NominalModel;
 use crate::control::trajectory::{Reference, Trajectory};
+use crate::control::workspace::Workspace;
 use crate::nominal_file::NominalFile;
 use crate::record::{LogClock, RecordHandle, Recorder};
 use crate::session::{
@@ -239,9 +240,15 @@ pub struct LiveHandle {
     commands: Sender<Command>,
     rows: Receiver<Row>,
     snapshot: Arc<Mutex<Snapshot>>,
+    workspace: Arc<Workspace>,
 }
 
 impl LiveHandle {
+    /// What a reference may ask of the rig (the loop checks each Start against it too).
+    pub fn workspace(&self) -> &Workspace {
+        &self.workspace
+    }
+
     /// Sends a command; the loop applies it before its next cycle.
     pub fn send(&self, command: Command) {
         // A loop that ended has nothing left to command.
@@ -290,6 +297,8 @@ pub struct LiveLoop {
     builtin: bool,
     iface: String,
     nominal: NominalModel,
+    /// What a reference may ask of the rig.
+    workspace: Arc<Workspace>,
     kinematics: Kinematics,
     supply_pa: f64,
     config: ControllerConfig,
@@ -449,7 +458,22 @@ impl LiveLoop {
             ),
         };
         let kinematics = nominal.kinematics().clone();
+        let workspace = Arc::new(match &options.nominal {
+            Some(file) => Workspace::new(
+                nominal.clone(),
+                &file.model,
+                &options.config.allocation,
+                "nominal file",
+            ),
+            None => Workspace::new(
+                nominal.clone(),
+                &options.plant.nominal,
+                &options.config.allocation,
+                "plant file's [nominal]",
+            ),
+        });
         let mut live = LiveLoop {
+            workspace: workspace.clone(),
             session,
             source,
             builtin,
@@ -477,6 +501,7 @@ impl LiveLoop {
             commands: commands_tx,
             rows: rows_rx,
             snapshot: live.snapshot.clone(),
+            workspace,
         };
         (live, handle)
     }
@@ -587,6 +612,10 @@ impl LiveLoop {
 
     fn start(&mut self, kind: ControllerKind, trajectory: Trajectory) -> Result<(), SessionError> {
         if let Err(e) = trajectory.validate() {
+            self.message = Some(format!("trajectory refused: {e}"));
+            return Ok(());
+        }
+        if let Err(e) = self.workspace.check(&trajectory) {
             self.message = Some(format!("trajectory refused: {e}"));
             return Ok(());
         }

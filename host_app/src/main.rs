@@ -7,6 +7,7 @@ use anyhow::Context as _;
 use clap::{Parser, Subcommand};
 use pamrig::busload_report::{self, BusSetup};
 use pamrig::decode::{self, Format};
+use pamrig::runner::Settle;
 
 /// pamrig: host of a parallel manipulator driven by three pneumatic muscles.
 #[derive(Parser, Debug)]
@@ -117,10 +118,17 @@ struct RunArgs {
     /// Record the CAN traffic to an MCAP file.
     #[arg(long, value_name = "FILE.mcap")]
     log: Option<std::path::PathBuf>,
-    /// Hold the trajectory's first posture this long before it starts (not
-    /// counted in the indexes), s.
-    #[arg(long, default_value_t = 3.0)]
+    /// Hold the trajectory's first posture at least this long before it
+    /// starts (not counted in the indexes), s.
+    #[arg(long, default_value_t = Settle::default().min_s)]
     settle_s: f64,
+    /// Then hold it until both axes' error stays within this for 1 s,
+    /// degrees (0: hold exactly --settle-s).
+    #[arg(long, value_name = "DEG", default_value_t = Settle::default().tolerance_deg)]
+    settle_tolerance_deg: f64,
+    /// But never longer than this, s (the run then reports `settled: false`).
+    #[arg(long, value_name = "S", default_value_t = Settle::default().max_s)]
+    settle_max_s: f64,
     /// Print one JSON object instead of the table.
     #[arg(long)]
     json: bool,
@@ -304,9 +312,18 @@ fn run_experiment(args: RunArgs, mut out: impl Write) -> anyhow::Result<()> {
             args.sync_period_ms
         );
     }
+    let settle = Settle {
+        min_s: args.settle_s,
+        tolerance_deg: args.settle_tolerance_deg,
+        max_s: args.settle_max_s.max(args.settle_s),
+        ..Settle::default()
+    };
     if !(args.settle_s.is_finite() && args.settle_s >= 0.0) {
         anyhow::bail!("--settle-s must be zero or positive, got {}", args.settle_s);
     }
+    settle
+        .validate()
+        .map_err(|e| anyhow::anyhow!("--settle-tolerance-deg/--settle-max-s: {e}"))?;
     let spec = RunSpec {
         controller,
         config,
@@ -317,7 +334,7 @@ fn run_experiment(args: RunArgs, mut out: impl Write) -> anyhow::Result<()> {
         sync_period_s: args.sync_period_ms * 1e-3,
         max_missed: 10,
         trace_every: 0,
-        settle_s: args.settle_s,
+        settle,
     };
     let bar = (args.duration_s > 5.0).then(|| {
         let bar = indicatif::ProgressBar::new(1000);
@@ -393,6 +410,8 @@ fn run_experiment(args: RunArgs, mut out: impl Write) -> anyhow::Result<()> {
             "missed_samples": result.missed_samples,
             "faults": result.faults,
             "sim_speed_x": result.sim_speed_x,
+            "settle_s": result.settle_s,
+            "settled": result.settled,
             "beta_t_names": pamrig::control::parameters::BETA_NAMES,
             "beta_t_units": pamrig::control::parameters::BETA_UNITS,
             "beta_t_final": result.beta.last,
@@ -410,6 +429,16 @@ fn run_experiment(args: RunArgs, mut out: impl Write) -> anyhow::Result<()> {
             out,
             "{:?}, {:.1} s simulated at {:.0}x real time",
             result.controller, result.duration_s, result.sim_speed_x
+        )?;
+        writeln!(
+            out,
+            "start posture held {:.1} s{}",
+            result.settle_s,
+            if result.settled {
+                ""
+            } else {
+                " (not settled: the trajectory started at the longest hold)"
+            }
         )?;
         write!(out, "{}", i.table())?;
         writeln!(

@@ -12,6 +12,7 @@ use crate::control::controller::Controller;
 use crate::control::indexes::{IndexAccumulator, Indexes};
 use crate::control::model::NominalModel;
 use crate::control::trajectory::{Reference, Trajectory};
+use crate::control::workspace::{Workspace, WorkspaceError};
 use crate::nominal_file::NominalFile;
 use crate::record::{BusStatus, Estimates, LogClock, NodeStatus, Nodes, Posture, RecordHandle};
 use crate::session::{
@@ -40,14 +41,133 @@ pub struct RunSpec {
     pub max_missed: u32,
     /// Keep a trace row every this many cycles (0: none).
     pub trace_every: u64,
-    /// Settling before the trajectory starts, holding its initial posture, s
+    /// Settling before the trajectory starts, holding its initial posture
     /// (not counted in the indexes).
-    pub settle_s: f64,
+    pub settle: Settle,
+}
+
+/// When the hold at the trajectory's first posture ends and the trajectory
+/// starts: after `min_s`, once both axes' error has stayed within
+/// `tolerance_deg` for `hold_s`; at `max_s` regardless (the result then
+/// says it never settled).
+///
+/// The nodes boot with their muscles at whatever pressure they hold, and
+/// venting to the start posture's pressures takes one to two seconds with
+/// the valves saturated: a fixed hold shorter than that starts the
+/// trajectory from a platform still moving, and the start's error is then
+/// the run's e_M.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Settle {
+    /// Shortest hold, s.
+    pub min_s: f64,
+    /// Error bound on each axis that counts as settled, degrees (0: the
+    /// hold is exactly `min_s`).
+    pub tolerance_deg: f64,
+    /// How long the error must stay within the bound, s.
+    pub hold_s: f64,
+    /// Longest hold, s.
+    pub max_s: f64,
+}
+
+impl Default for Settle {
+    /// At least 3 s, then until within 0.05° for 1 s, at most 30 s.
+    fn default() -> Self {
+        Self {
+            min_s: 3.0,
+            tolerance_deg: 0.05,
+            hold_s: 1.0,
+            max_s: 30.0,
+        }
+    }
+}
+
+impl Settle {
+    /// A hold of exactly `seconds`, settled or not.
+    pub fn fixed(seconds: f64) -> Self {
+        Self {
+            min_s: seconds,
+            tolerance_deg: 0.0,
+            hold_s: 0.0,
+            max_s: seconds,
+        }
+    }
+
+    /// Checks the numbers, naming the one that is wrong.
+    pub fn validate(&self) -> Result<(), String> {
+        let checks = [
+            ("minimum settle", self.min_s),
+            ("settle tolerance", self.tolerance_deg),
+            ("settle hold", self.hold_s),
+            ("maximum settle", self.max_s),
+        ];
+        for (name, v) in checks {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(format!("the {name} must be zero or positive, got {v}"));
+            }
+        }
+        if self.max_s < self.min_s {
+            return Err(format!(
+                "the maximum settle ({} s) is shorter than the minimum ({} s)",
+                self.max_s, self.min_s
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Counts the settle's cycles and decides when it is over.
+struct SettleClock {
+    min_cycles: u64,
+    hold_cycles: u64,
+    max_cycles: u64,
+    tolerance_rad: f64,
+    cycles: u64,
+    calm_cycles: u64,
+}
+
+impl SettleClock {
+    fn new(rule: &Settle, period_s: f64) -> Self {
+        let cycles = |s: f64| (s / period_s).round().max(0.0) as u64;
+        Self {
+            min_cycles: cycles(rule.min_s),
+            hold_cycles: cycles(rule.hold_s),
+            max_cycles: cycles(rule.max_s),
+            tolerance_rad: rule.tolerance_deg.to_radians(),
+            cycles: 0,
+            calm_cycles: 0,
+        }
+    }
+
+    /// Whether the hold is over: `Some(settled)` once it is.
+    fn over(&self) -> Option<bool> {
+        let calm = self.tolerance_rad == 0.0 || self.calm_cycles >= self.hold_cycles;
+        if self.cycles >= self.min_cycles && calm {
+            Some(true)
+        } else if self.cycles >= self.max_cycles {
+            Some(false)
+        } else {
+            None
+        }
+    }
+
+    /// One cycle of the hold with the error `z1`, rad (`None`: no control output).
+    fn push(&mut self, z1: Option<[f64; 2]>) {
+        self.cycles += 1;
+        let within = z1.is_some_and(|e| e.iter().all(|e| e.abs() <= self.tolerance_rad));
+        self.calm_cycles = if within { self.calm_cycles + 1 } else { 0 };
+    }
+
+    /// Trajectory time of the hold's current cycle: negative until the
+    /// shortest hold is over, then 0.
+    fn t_s(&self, period_s: f64) -> f64 {
+        ((self.cycles as f64 - self.min_cycles as f64) * period_s).min(0.0)
+    }
 }
 
 impl RunSpec {
     /// A run with the paper's Sec. V settings: its gains, SYNC every 2 ms, a
-    /// node lost after 10 missed samples, 3 s holding the start posture, no trace.
+    /// node lost after 10 missed samples, the start posture held until
+    /// settled ([`Settle::default`]), no trace.
     pub fn paper(
         controller: ControllerKind,
         trajectory: Trajectory,
@@ -64,8 +184,32 @@ impl RunSpec {
             sync_period_s: 0.002,
             max_missed: 10,
             trace_every: 0,
-            settle_s: 3.0,
+            settle: Settle::default(),
         })
+    }
+}
+
+impl RunSpec {
+    /// The controller's nominal model: the nominal file's, else the plant file's `[nominal]`.
+    pub fn nominal_model(&self) -> NominalModel {
+        self.nominal.as_ref().map_or_else(
+            || NominalModel::new(&self.plant.nominal),
+            NominalFile::nominal_model,
+        )
+    }
+
+    /// What the reference may ask of this rig, from the controller's nominal model.
+    pub fn workspace(&self) -> Workspace {
+        let (params, source) = match &self.nominal {
+            Some(file) => (&file.model, "nominal file"),
+            None => (&self.plant.nominal, "plant file's [nominal]"),
+        };
+        Workspace::new(
+            self.nominal_model(),
+            params,
+            &self.config.allocation,
+            source,
+        )
     }
 }
 
@@ -105,8 +249,12 @@ pub struct RunResult {
     pub faults: Vec<String>,
     /// Simulated time over wall-clock time.
     pub sim_speed_x: f64,
-    /// Simulated time actually run, s.
+    /// Simulated time actually run, s (the trajectory's part).
     pub duration_s: f64,
+    /// How long the start posture was held before the trajectory, s.
+    pub settle_s: f64,
+    /// Whether the hold ended settled ([`Settle`]), not at its longest.
+    pub settled: bool,
     /// Frames the host sent and received.
     pub frames: u64,
     /// Why the run ended before its time, if it did (see `faults`).
@@ -145,6 +293,12 @@ pub enum RunError {
     /// The trajectory is invalid.
     #[error("{0}")]
     Trajectory(String),
+    /// The settle rule is invalid.
+    #[error("{0}")]
+    Settle(String),
+    /// The trajectory asks for more than the rig can do.
+    #[error(transparent)]
+    Workspace(#[from] WorkspaceError),
     /// The session failed (boot, link).
     #[error(transparent)]
     Session(#[from] SessionError),
@@ -175,7 +329,13 @@ pub fn metadata(spec: &RunSpec, plant_name: &str) -> BTreeMap<String, String> {
             .map_or(String::new(), |p| p.to_string()),
     );
     put("sync_period_s", spec.sync_period_s.to_string());
-    put("settle_s", spec.settle_s.to_string());
+    put("settle_min_s", spec.settle.min_s.to_string());
+    put(
+        "settle_tolerance_deg",
+        spec.settle.tolerance_deg.to_string(),
+    );
+    put("settle_hold_s", spec.settle.hold_s.to_string());
+    put("settle_max_s", spec.settle.max_s.to_string());
     put("duration_s", spec.duration_s.to_string());
     put("plant_name", plant_name.to_owned());
     put(
@@ -192,10 +352,7 @@ pub fn metadata(spec: &RunSpec, plant_name: &str) -> BTreeMap<String, String> {
     put("seed", spec.plant.seed.to_string());
     let space = crate::control::parameters::ParameterSpace::for_model(
         &spec.config.diarc,
-        &spec.nominal.as_ref().map_or_else(
-            || NominalModel::new(&spec.plant.nominal),
-            NominalFile::nominal_model,
-        ),
+        &spec.nominal_model(),
     );
     let list =
         |v: &nalgebra::SVector<f64, 8>| serde_json::to_string(v.as_slice()).unwrap_or_default();
@@ -220,6 +377,8 @@ pub fn run_on(
     mut progress: impl FnMut(f64),
 ) -> Result<RunResult, RunError> {
     spec.trajectory.validate().map_err(RunError::Trajectory)?;
+    spec.settle.validate().map_err(RunError::Settle)?;
+    spec.workspace().check(&spec.trajectory)?;
     let wall = std::time::Instant::now();
     let mut session = Session::new(
         link,
@@ -258,8 +417,10 @@ pub fn run_on(
     ));
 
     let mut indexes = IndexAccumulator::new(spec.sync_period_s, spec.trajectory.period_s());
-    let settle_cycles = (spec.settle_s / spec.sync_period_s).round().max(0.0) as u64;
-    let cycles = settle_cycles + (spec.duration_s / spec.sync_period_s).round().max(0.0) as u64;
+    let mut settle = SettleClock::new(&spec.settle, spec.sync_period_s);
+    let mut settled = None;
+    let trajectory_cycles = (spec.duration_s / spec.sync_period_s).round().max(0.0) as u64;
+    let expected_cycles = settle.min_cycles + trajectory_cycles;
     let start = spec.trajectory.at(0.0);
     let settle_reference = Reference {
         theta: start.theta,
@@ -276,9 +437,21 @@ pub fn run_on(
         (p / spec.sync_period_s).round().max(1.0) as usize
     });
     let mut recent_beta: std::collections::VecDeque<[f64; 8]> = std::collections::VecDeque::new();
-    for k in 0..cycles {
-        let settling = k < settle_cycles;
-        let t = (k as f64 - settle_cycles as f64) * spec.sync_period_s;
+    // k counts every cycle; the trajectory's own cycles start when the settle is over.
+    let mut trajectory_k = 0u64;
+    for k in 0.. {
+        if settled.is_none() {
+            settled = settle.over();
+        }
+        let settling = settled.is_none();
+        if !settling && trajectory_k >= trajectory_cycles {
+            break;
+        }
+        let t = if settling {
+            settle.t_s(spec.sync_period_s)
+        } else {
+            trajectory_k as f64 * spec.sync_period_s
+        };
         let reference = if settling {
             settle_reference
         } else {
@@ -296,6 +469,11 @@ pub fn run_on(
                 cycle.state.name()
             ));
             break;
+        }
+        if settling {
+            settle.push(cycle.control.as_ref().map(|o| [o.z1.x, o.z1.y]));
+        } else {
+            trajectory_k += 1;
         }
         let (Some(out), [Some(a), Some(b), Some(c)]) = (cycle.control, cycle.samples) else {
             continue;
@@ -349,7 +527,11 @@ pub fn run_on(
             None => p.iter().fold(max_pressure_pa, |m, p| m.max(*p)),
         };
         if k % 500 == 0 {
-            progress(k as f64 / cycles.max(1) as f64);
+            progress(
+                ((settle.cycles.min(settle.min_cycles) + trajectory_k) as f64
+                    / expected_cycles.max(1) as f64)
+                    .min(1.0),
+            );
         }
     }
     let beta = beta_summary(&session, &recent_beta);
@@ -373,6 +555,8 @@ pub fn run_on(
             0.0
         },
         duration_s: cycles_run as f64 * spec.sync_period_s,
+        settle_s: settle.cycles as f64 * spec.sync_period_s,
+        settled: settled.unwrap_or(false),
         frames: stats.frames_rx + stats.frames_tx,
         aborted,
         trace,

@@ -168,7 +168,7 @@ fn the_same_seed_gives_the_same_run() {
         sync_period_s: 0.002,
         max_missed: 10,
         trace_every: 0,
-        settle_s: 0.2,
+        settle: pamrig::runner::Settle::fixed(0.2),
     };
     let a = run_builtin(&spec, |_| {}).unwrap();
     let b = run_builtin(&spec, |_| {}).unwrap();
@@ -279,7 +279,7 @@ fn a_plant_files_bus_faults_act_in_a_run() {
         sync_period_s: 0.002,
         max_missed: 10,
         trace_every: 0,
-        settle_s: 0.2,
+        settle: pamrig::runner::Settle::fixed(0.2),
     };
     let r = run_builtin(&spec, |_| {}).unwrap();
     assert!(r.aborted.is_some(), "the silent node went unnoticed");

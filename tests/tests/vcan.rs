@@ -247,10 +247,18 @@ fn errors_at_most(
     }
 }
 
-/// 10 s of the paper's sine after the runner's default 3 s settle, in which
-/// the pressures go from the rig's initial 200 kPa to the controller's
-/// null-space pressure (1 s is not enough for that at 100 kPa).
-const RUN: [&str; 4] = ["--duration-s", "10", "--settle-s", "3"];
+/// 10 s of the paper's sine after a fixed 3 s settle, in which the pressures
+/// go from the rig's initial 200 kPa to the controller's null-space pressure
+/// (1 s is not enough for that at 100 kPa). Fixed, not "until settled": the
+/// cases compare runs, and a fixed hold keeps the VM's time short.
+const RUN: [&str; 6] = [
+    "--duration-s",
+    "10",
+    "--settle-s",
+    "3",
+    "--settle-tolerance-deg",
+    "0",
+];
 
 /// SYNC period of the real-time cases (`real_time_*`), ms: the host's default
 /// rate, 500 Hz. In the VM they need `vm.sh --counted-clock`: on the host's
@@ -431,6 +439,8 @@ fn the_recording_holds_exactly_what_candump_saw() {
         "2",
         "--settle-s",
         "0.5",
+        "--settle-tolerance-deg",
+        "0",
         "--log",
         log.to_str().unwrap(),
     ])
@@ -523,8 +533,17 @@ fn canplayer_replays_a_capture_that_pamrig_decodes() {
     let log = dir.join("capture.log");
     let (s, _rx) = serving_sim(&[]);
     let dump = candump();
-    let out = host(&["--can", IFACE, "--duration-s", "1", "--settle-s", "0"])
-        .wait(Duration::from_secs(120));
+    let out = host(&[
+        "--can",
+        IFACE,
+        "--duration-s",
+        "1",
+        "--settle-s",
+        "0",
+        "--settle-tolerance-deg",
+        "0",
+    ])
+    .wait(Duration::from_secs(120));
     assert!(
         out.status.success(),
         "{}",

@@ -188,10 +188,15 @@ pub fn calibrate_on(
         Plan::new(&spec.plan, spec.model.geometry.angles_deg).map_err(CalibrateError::Plan)?;
     let tilt_limit_deg = spec.model.geometry.tilt_limit_deg;
     let abort_deg = spec.abort_tilt_deg.min(tilt_limit_deg);
-    if plan.max_tilt_rad().to_degrees() > abort_deg - 1.0 {
+    let margin_deg = crate::control::workspace::TRACKING_MARGIN_DEG;
+    if plan.max_tilt_rad().to_degrees() > abort_deg - margin_deg {
         return Err(CalibrateError::Plan(format!(
-            "the plan reaches {:.1}° of tilt, too close to the {abort_deg:.1}° at which it would be stopped",
-            plan.max_tilt_rad().to_degrees()
+            "the plan reaches {:.1}° of tilt, beyond the workspace's ±{:.1}°: the lesser of the \
+             model's tilt_limit_deg = {tilt_limit_deg}° and the abort tilt {:.1}°, less \
+             {margin_deg}° for the tracking error",
+            plan.max_tilt_rad().to_degrees(),
+            abort_deg - margin_deg,
+            spec.abort_tilt_deg
         )));
     }
     let p_top = spec.model.air.supply_pa_gauge - spec.config.allocation.supply_margin_pa;

@@ -8,7 +8,7 @@
 //! each node. β̂ comes from the composite estimator (DIARC) or from the
 //! gradient law β̂' = −Γ Φᵀ z2 on the muscle parameters (DARC).
 
-use nalgebra::{Matrix3, Vector2, Vector3};
+use nalgebra::{Vector2, Vector3};
 
 use crate::control::config::{ControllerConfig, ControllerKind, FrictionVelocity};
 use crate::control::estimator::CompositeEstimator;
@@ -16,6 +16,7 @@ use crate::control::model::{Beta, N_BETA, NominalModel};
 use crate::control::parameters::ParameterSpace;
 use crate::control::posture::{Posture, PostureEstimator};
 use crate::control::trajectory::Reference;
+use crate::control::workspace::allocate;
 
 /// One node's setpoint.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -194,14 +195,7 @@ impl Controller {
         // (43): pseudo-inverse plus the null-space pressure.
         let f_t = terms.f_t;
         let a = &self.config.allocation;
-        let p_d = match (f_t * f_t.transpose()).try_inverse() {
-            Some(inv) => {
-                let pinv = f_t.transpose() * inv;
-                pinv * (tau_d - terms.g_t)
-                    + (Matrix3::identity() - pinv * f_t) * Vector3::repeat(a.null_space_pa)
-            }
-            None => Vector3::repeat(a.null_space_pa),
-        };
+        let p_d = allocate(&f_t, &(tau_d - terms.g_t), a.null_space_pa);
         let p_max = (self.supply_pa - a.supply_margin_pa).max(0.0);
         let p_d = p_d.map(|p| {
             if p.is_finite() {

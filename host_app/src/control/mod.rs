@@ -11,3 +11,4 @@ pub mod model;
 pub mod parameters;
 pub mod posture;
 pub mod trajectory;
+pub mod workspace;

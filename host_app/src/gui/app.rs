@@ -129,7 +129,7 @@ impl PamrigApp {
     }
 
     fn start(&mut self) {
-        match self.settings.trajectory.trajectory() {
+        match self.settings.trajectory.trajectory(self.live.workspace()) {
             Ok(trajectory) => {
                 self.control_message = None;
                 self.live.send(Command::Start {
@@ -289,6 +289,11 @@ impl PamrigApp {
                     ui.end_row();
                 }
             });
+        // Why Start would refuse what the boxes hold, while they are edited.
+        if let Err(why) = form.trajectory(self.live.workspace()) {
+            ui.label(RichText::new(why).color(ui.visuals().warn_fg_color))
+                .on_hover_text("Start refuses this trajectory");
+        }
         if let Some(run) = &self.snapshot.run {
             ui.label(if run.t_s < 0.0 {
                 format!("{}: settling, {:.1} s", kind_name(run.kind), -run.t_s)

@@ -4,6 +4,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::control::config::ControllerKind;
 use crate::control::trajectory::Trajectory;
+use crate::control::workspace::Workspace;
 
 /// The trajectory kinds the controls offer.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -63,8 +64,9 @@ impl Default for TrajectoryForm {
 }
 
 impl TrajectoryForm {
-    /// The trajectory, checked; the error names the field.
-    pub fn trajectory(&self) -> Result<Trajectory, String> {
+    /// The trajectory, checked against the rig's `workspace`; the error
+    /// names the field or the limit.
+    pub fn trajectory(&self, workspace: &Workspace) -> Result<Trajectory, String> {
         let rad = |d: [f64; 2]| d.map(f64::to_radians);
         let t = match self.kind {
             TrajectoryKind::Sine => Trajectory::Sine {
@@ -84,19 +86,7 @@ impl TrajectoryForm {
             },
         };
         t.validate()?;
-        let limit_deg = 10.0;
-        let too_far = match self.kind {
-            TrajectoryKind::Sine => self.amplitude_deg,
-            TrajectoryKind::Step | TrajectoryKind::Hold => self.target_deg,
-            TrajectoryKind::Varying => [0.0; 2],
-        }
-        .iter()
-        .any(|a| a.abs() > limit_deg);
-        if too_far {
-            return Err(format!(
-                "postures beyond ±{limit_deg}° are refused (the joint stops at 12°)"
-            ));
-        }
+        workspace.check(&t).map_err(|e| e.to_string())?;
         Ok(t)
     }
 }
@@ -137,9 +127,20 @@ impl Default for Settings {
 mod tests {
     use super::*;
 
+    fn workspace() -> Workspace {
+        let plant = pamrig_sim::PlantFile::default_plant().unwrap();
+        let config = crate::control::config::ControllerConfig::paper().unwrap();
+        Workspace::new(
+            crate::control::model::NominalModel::new(&plant.nominal),
+            &plant.nominal,
+            &config.allocation,
+            "plant file",
+        )
+    }
+
     #[test]
     fn the_default_form_gives_the_papers_sine() {
-        let t = TrajectoryForm::default().trajectory().unwrap();
+        let t = TrajectoryForm::default().trajectory(&workspace()).unwrap();
         assert_eq!(t, Trajectory::paper_sine());
     }
 
@@ -149,12 +150,20 @@ mod tests {
             period_s: 0.0,
             ..TrajectoryForm::default()
         };
-        assert!(form.trajectory().unwrap_err().contains("period_s"));
+        let ws = workspace();
+        assert!(form.trajectory(&ws).unwrap_err().contains("period_s"));
         let form = TrajectoryForm {
             amplitude_deg: [3.0, 20.0],
             ..TrajectoryForm::default()
         };
-        assert!(form.trajectory().is_err());
+        let why = form.trajectory(&ws).unwrap_err();
+        assert!(why.contains("tilt_limit_deg"), "{why}");
+        let form = TrajectoryForm {
+            period_s: 0.6,
+            ..TrajectoryForm::default()
+        };
+        let why = form.trajectory(&ws).unwrap_err();
+        assert!(why.contains("too fast for the valves"), "{why}");
     }
 
     #[test]
