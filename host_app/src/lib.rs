@@ -18,3 +18,4 @@ pub mod replay;
 pub mod report;
 pub mod runner;
 pub mod session;
+pub mod ticks;
