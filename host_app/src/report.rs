@@ -30,8 +30,8 @@ pub struct ReportArgs {
     /// Leave out the figures.
     #[arg(long)]
     pub no_figures: bool,
-    /// TrueType font for the figures' text [default: DejaVu Sans or Liberation Sans from the
-    /// system's fonts, e.g. Debian's fonts-dejavu-core].
+    /// TrueType/OpenType font for the figures' text [default: Ubuntu Light, built in (the GUI's
+    /// font)].
     #[arg(long, value_name = "FILE.ttf")]
     pub font: Option<PathBuf>,
 }
@@ -54,10 +54,10 @@ pub enum ReportError {
         /// What is wrong with it.
         reason: &'static str,
     },
-    /// No usable font for the figures.
+    /// The font given for the figures is not usable.
     #[error(
-        "no font for the figures: {0}; install one (Debian: apt-get install fonts-dejavu-core), \
-         pass --font FILE.ttf, or leave the figures out with --no-figures"
+        "font for the figures: {0}; pass another --font FILE.ttf, leave --font out for the \
+         built-in one, or leave the figures out with --no-figures"
     )]
     Font(String),
     /// A figure could not be drawn or written.
@@ -316,6 +316,7 @@ mod figures {
     use std::sync::OnceLock;
 
     use plotters::coord::Shift;
+    use plotters::coord::types::RangedCoordf64;
     use plotters::prelude::*;
 
     use super::{HashMap, Recording, ReportError};
@@ -335,31 +336,29 @@ mod figures {
         RGBColor(23, 190, 207),
     ];
 
-    /// Fonts tried when none is given, in order (Debian, Fedora, Arch).
-    const SYSTEM_FONTS: [&str; 5] = [
-        "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
-        "/usr/share/fonts/dejavu-sans-fonts/DejaVuSans.ttf",
-        "/usr/share/fonts/TTF/DejaVuSans.ttf",
-        "/usr/share/fonts/truetype/liberation/LiberationSans-Regular.ttf",
-        "/usr/share/fonts/liberation-sans/LiberationSans-Regular.ttf",
-    ];
+    /// The figures' font when no `--font` is given: egui's own sans-serif
+    /// (Ubuntu Light), built into the binary, so a report needs no system font.
+    pub(super) const BUILTIN_FONT: &[u8] = epaint_default_fonts::UBUNTU_LIGHT;
+    /// Most tick labels on an axis (plotters' default is 11 on y, 10 on x).
+    const Y_TICKS: usize = 11;
+    const X_TICKS: usize = 10;
 
-    struct Series {
-        name: String,
+    pub(super) struct Series {
+        pub(super) name: String,
         points: Vec<(f64, f64)>,
         dashed: bool,
     }
 
-    struct Panel {
-        y_label: String,
-        series: Vec<Series>,
+    pub(super) struct Panel {
+        pub(super) y_label: String,
+        pub(super) series: Vec<Series>,
     }
 
-    struct Figure {
+    pub(super) struct Figure {
         stem: &'static str,
-        title: &'static str,
+        pub(super) title: &'static str,
         grid: (usize, usize),
-        panels: Vec<Panel>,
+        pub(super) panels: Vec<Panel>,
     }
 
     /// Registers the font once per process; plotters keeps it for the process's life.
@@ -367,23 +366,18 @@ mod figures {
         static REGISTERED: OnceLock<Result<(), String>> = OnceLock::new();
         REGISTERED
             .get_or_init(|| {
-                let candidates: Vec<PathBuf> = match font {
-                    Some(f) => vec![f.to_owned()],
-                    None => SYSTEM_FONTS.iter().map(PathBuf::from).collect(),
+                let (bytes, name): (&'static [u8], String) = match font {
+                    None => (BUILTIN_FONT, "the built-in Ubuntu Light".to_owned()),
+                    Some(path) => {
+                        let bytes = std::fs::read(path)
+                            .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+                        // plotters wants the font for the rest of the process: leak it, once.
+                        let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+                        (bytes, path.display().to_string())
+                    }
                 };
-                let path = candidates
-                    .iter()
-                    .find(|p| p.is_file())
-                    .ok_or_else(|| match font {
-                        Some(f) => format!("{} is not a file", f.display()),
-                        None => format!("none of {} found", SYSTEM_FONTS.join(", ")),
-                    })?;
-                let bytes = std::fs::read(path)
-                    .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-                // plotters wants the font for the rest of the process: leak it, once.
-                let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
                 plotters::style::register_font("sans-serif", FontStyle::Normal, bytes)
-                    .map_err(|_| format!("{} is not a TrueType/OpenType font", path.display()))
+                    .map_err(|_| format!("{name} is not a TrueType/OpenType font"))
             })
             .clone()
             .map_err(ReportError::Font)
@@ -408,7 +402,7 @@ mod figures {
         }
     }
 
-    fn build(rec: &Recording) -> Vec<Figure> {
+    pub(super) fn build(rec: &Recording) -> Vec<Figure> {
         let deg = f64::to_degrees;
         let post = &rec.posture;
         let axis = ["θx", "θy"];
@@ -584,19 +578,43 @@ mod figures {
         ]
     }
 
-    fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    pub(super) fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
         let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
             (lo.min(v), hi.max(v))
         });
         if !(lo.is_finite() && hi.is_finite()) {
             return (0.0, 1.0);
         }
+        // A constant line gets a range of its own size around it, or ±1 at zero.
         let pad = if hi > lo {
             0.05 * (hi - lo)
+        } else if lo != 0.0 {
+            0.5 * lo.abs()
         } else {
-            0.5 * lo.abs().max(1e-9)
+            1.0
         };
         (lo - pad, hi + pad)
+    }
+
+    /// The step between the ticks plotters puts on `range` with at most
+    /// `max_ticks` of them: the labels' precision follows it.
+    fn tick_step(range: (f64, f64), max_ticks: usize) -> f64 {
+        let ticks = RangedCoordf64::from(range.0..range.1).key_points(max_ticks);
+        match ticks.as_slice() {
+            [a, b, ..] => b - a,
+            _ => range.1 - range.0,
+        }
+    }
+
+    /// The tick labels plotters draws on `range` with at most `max_ticks` of them.
+    #[cfg(test)]
+    pub(super) fn tick_labels(range: (f64, f64), max_ticks: usize) -> Vec<String> {
+        let step = tick_step(range, max_ticks);
+        RangedCoordf64::from(range.0..range.1)
+            .key_points(max_ticks)
+            .into_iter()
+            .map(|v| crate::ticks::tick_label(v, step))
+            .collect()
     }
 
     fn draw<DB: DrawingBackend>(
@@ -620,6 +638,7 @@ mod figures {
                     .iter()
                     .flat_map(|s| s.points.iter().map(|p| p.1)),
             );
+            let (x_step, y_step) = (tick_step((x0, x1), X_TICKS), tick_step((y0, y1), Y_TICKS));
             let mut chart = ChartBuilder::on(area)
                 .margin(8)
                 .x_label_area_size(30)
@@ -629,6 +648,10 @@ mod figures {
                 .configure_mesh()
                 .x_desc("t (s)")
                 .y_desc(panel.y_label.as_str())
+                .x_labels(X_TICKS)
+                .y_labels(Y_TICKS)
+                .x_label_formatter(&|x| crate::ticks::tick_label(*x, x_step))
+                .y_label_formatter(&|y| crate::ticks::tick_label(*y, y_step))
                 .label_style(("sans-serif", 13))
                 .light_line_style(WHITE.mix(0.0))
                 .draw()?;
@@ -683,5 +706,62 @@ mod figures {
             written.push(svg);
         }
         Ok(written)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+
+    use super::Recording;
+    use super::figures::{BUILTIN_FONT, build, range, tick_labels};
+
+    #[test]
+    fn the_built_in_font_has_every_character_the_figures_write() {
+        use ab_glyph::Font as _;
+        let font = ab_glyph::FontRef::try_from_slice(BUILTIN_FONT).unwrap();
+        let mut text = String::from("t (s) 0123456789.-e");
+        for fig in build(&Recording::default()) {
+            text.push_str(fig.title);
+            for panel in &fig.panels {
+                text.push_str(&panel.y_label);
+                for s in &panel.series {
+                    text.push_str(&s.name);
+                }
+            }
+        }
+        let missing: String = text
+            .chars()
+            .filter(|c| !c.is_whitespace() && font.glyph_id(*c).0 == 0)
+            .collect();
+        assert!(missing.is_empty(), "no glyph for {missing:?}");
+    }
+
+    /// The data ranges of a figure's panel, from a constant zero (a β̂ that
+    /// has not moved) to a pressure in Pa, each padded as a panel pads it.
+    #[test]
+    fn every_axis_of_a_figure_labels_its_ticks_with_distinct_values() {
+        for data in [
+            vec![0.0, 0.0],
+            vec![-1e-9, -1e-9],
+            vec![2e-7, 1.2e-6],
+            vec![-0.25, 0.25],
+            vec![-100.0, 100.0],
+            vec![3.0e5, 3.0001e5],
+            vec![0.0, 3.0e5],
+        ] {
+            let (lo, hi) = range(data.iter().copied());
+            let labels = tick_labels((lo, hi), 11);
+            assert!(labels.len() >= 3, "{data:?}: {labels:?}");
+            for pair in labels.windows(2) {
+                assert_ne!(pair[0], pair[1], "{data:?}: {labels:?}");
+            }
+            assert!(
+                labels
+                    .iter()
+                    .all(|l| !l.starts_with("-0") || l.parse::<f64>().unwrap() != 0.0),
+                "{data:?}: {labels:?}"
+            );
+        }
     }
 }
