@@ -1,4 +1,9 @@
 //! The GUI driven through its real widgets (egui_kittest), the control loop stepped in lockstep beside it.
+//!
+//! The behaviour is read from egui's widget tree and the painted shapes, so
+//! these tests need no GPU. The `*_snapshot` tests render with wgpu and are
+//! ignored: they need a Vulkan driver (mesa's lavapipe), and `.ci/run` runs
+//! them with `--ignored`.
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
@@ -50,6 +55,13 @@ impl Rig<'_> {
         self.ui.step();
     }
 
+    /// One more frame with nothing new: egui sizes some things (a plot's
+    /// axes) from what the frame before drew, as a window does at 60 frames
+    /// a second.
+    fn settle_layout(&mut self) {
+        self.frame();
+    }
+
     /// `seconds` of the rig in lockstep, then a frame.
     fn run_s(&mut self, seconds: f64) {
         self.live
@@ -74,6 +86,24 @@ impl Rig<'_> {
         node.value().unwrap_or_default()
     }
 
+    /// Every text painted in the last frame, and where, in points.
+    fn painted_texts(&self) -> Vec<(String, egui::Rect)> {
+        fn walk(shape: &egui::Shape, out: &mut Vec<(String, egui::Rect)>) {
+            match shape {
+                egui::Shape::Text(t) => {
+                    out.push((t.galley.text().to_owned(), t.visual_bounding_rect()));
+                }
+                egui::Shape::Vec(shapes) => shapes.iter().for_each(|s| walk(s, out)),
+                _ => {}
+            }
+        }
+        let mut out = Vec::new();
+        for clipped in &self.ui.output().shapes {
+            walk(&clipped.shape, &mut out);
+        }
+        out
+    }
+
     /// Replaces the text of the field labelled `label`.
     fn type_into(&mut self, label: &str, text: &str) {
         self.ui.get_by_label(label).focus();
@@ -92,8 +122,8 @@ fn snapshot_options() -> SnapshotOptions {
     SnapshotOptions::new().threshold(0.6).max_failed_pixels(0)
 }
 
-#[test]
-fn start_makes_the_posture_follow_the_sine() {
+/// Started, 7 s later: in the sine, on it.
+fn running_sine() -> Rig<'static> {
     let mut rig = Rig::new();
     assert_eq!(rig.ui.state().snapshot().state, SessionState::Ready);
     rig.click("Start");
@@ -114,8 +144,68 @@ fn start_makes_the_posture_follow_the_sine() {
     assert!(rig.ui.query_by_label("RUNNING").is_some());
     let indexes = &app.snapshot().run.as_ref().unwrap().indexes;
     assert!(indexes.samples > 1000);
+    rig
+}
+
+#[test]
+fn start_makes_the_posture_follow_the_sine() {
+    running_sine();
+}
+
+#[test]
+#[ignore = "renders with wgpu: needs a Vulkan driver (mesa's lavapipe); .ci/run runs it"]
+fn running_sine_snapshot() {
+    let mut rig = running_sine();
+    rig.settle_layout();
     rig.ui
         .snapshot_options("gui_running_sine", &snapshot_options());
+}
+
+#[test]
+fn the_error_plot_reads_its_small_values_and_units() {
+    let mut rig = Rig::new();
+    rig.click("Start");
+    // Past the settle by more than the plots' window: only the sine's
+    // fraction-of-a-degree tracking error is in view. A frame a second, so
+    // that no row overflows the loop's channel to the GUI.
+    for _ in 0..30 {
+        rig.run_s(1.0);
+    }
+    let last = *rig.ui.state().history().last().unwrap();
+    assert!(
+        last.error_rad.iter().all(|e| e.to_degrees().abs() < 0.5),
+        "{:?}",
+        last.error_rad
+    );
+    // The texts painted between the error plot's title and the next plot's.
+    let top = rig.ui.get_by_label("error z1 = θ − θ_d, °").rect();
+    let next = rig
+        .ui
+        .get_by_label("disturbance estimate d_c1 (host), N·m")
+        .rect();
+    let texts: Vec<String> = rig
+        .painted_texts()
+        .into_iter()
+        .filter(|(_, r)| {
+            r.right() > top.left() && r.top() > top.bottom() && r.bottom() < next.top()
+        })
+        .map(|(t, _)| t)
+        .collect();
+    let y_ticks: Vec<f64> = texts.iter().filter_map(|t| t.parse().ok()).collect();
+    assert!(y_ticks.len() >= 2, "{texts:?}");
+    assert!(
+        y_ticks.iter().any(|v| *v != 0.0 && v.abs() < 1.0),
+        "{texts:?}"
+    );
+    assert!(
+        texts.iter().any(|t| t == "°"),
+        "no unit on the y axis: {texts:?}"
+    );
+    let x_ticks = texts
+        .iter()
+        .filter_map(|t| t.strip_suffix(" s")?.parse::<f64>().ok())
+        .count();
+    assert!(x_ticks >= 2, "{texts:?}");
 }
 
 #[test]
@@ -142,8 +232,8 @@ fn the_escape_key_is_an_estop() {
     assert_eq!(rig.rig_nmt(), vec![NmtState::Stopped; 3]);
 }
 
-#[test]
-fn a_silenced_node_is_shown_faulted() {
+/// Node 2 silenced in the settle.
+fn silenced_node() -> Rig<'static> {
     let mut rig = Rig::new();
     rig.click("Start");
     // In the settle, past the valves' saturation while the pressures leave
@@ -155,6 +245,19 @@ fn a_silenced_node_is_shown_faulted() {
     assert!(rig.node_label(2).contains("FAULT"), "{}", rig.node_label(2));
     assert!(rig.node_label(1).contains("OK"), "{}", rig.node_label(1));
     assert_eq!(rig.ui.state().snapshot().state, SessionState::Faulted);
+    rig
+}
+
+#[test]
+fn a_silenced_node_is_shown_faulted() {
+    silenced_node();
+}
+
+#[test]
+#[ignore = "renders with wgpu: needs a Vulkan driver (mesa's lavapipe); .ci/run runs it"]
+fn silenced_node_snapshot() {
+    let mut rig = silenced_node();
+    rig.settle_layout();
     rig.ui
         .snapshot_options("gui_silenced_node", &snapshot_options());
 }
@@ -186,8 +289,8 @@ fn invalid_gains_are_refused_and_valid_ones_applied_between_cycles() {
     assert_eq!(rig.ui.state().snapshot().state, SessionState::Running);
 }
 
-#[test]
-fn the_beta_plots_show_each_estimate_against_its_bounds() {
+/// 20 s into the run, only the β_t plots shown.
+fn beta_plots() -> Rig<'static> {
     let mut rig = Rig::new();
     rig.click("Start");
     rig.run_s(20.0);
@@ -221,6 +324,19 @@ fn the_beta_plots_show_each_estimate_against_its_bounds() {
             "no β_t plot titled {title}"
         );
     }
+    rig
+}
+
+#[test]
+fn the_beta_plots_show_each_estimate_against_its_bounds() {
+    beta_plots();
+}
+
+#[test]
+#[ignore = "renders with wgpu: needs a Vulkan driver (mesa's lavapipe); .ci/run runs it"]
+fn beta_plots_snapshot() {
+    let mut rig = beta_plots();
+    rig.settle_layout();
     rig.ui
         .snapshot_options("gui_beta_plots", &snapshot_options());
 }

@@ -1,11 +1,12 @@
 //! The time plots: a rolling window over the history, paused to pan and zoom, every line min/max-decimated per pixel column.
 
-use egui::{Color32, Id};
-use egui_plot::{Legend, Line, Plot, PlotPoints};
+use egui::{Color32, Id, Rangef};
+use egui_plot::{AxisHints, GridInput, GridMark, Legend, Line, Plot, PlotPoints};
 
 use crate::control::parameters::BETA_NAMES;
 use crate::gui::history::History;
 use crate::live::Row;
+use crate::ticks;
 
 /// Colours of the three muscles, and of the θx/θy axes.
 pub const MUSCLE_COLORS: [Color32; 3] = [
@@ -58,6 +59,7 @@ struct BetaGroup {
     title: &'static str,
     first: usize,
     factor: f64,
+    unit: &'static str,
 }
 
 const BETA_GROUPS: [BetaGroup; 4] = [
@@ -66,29 +68,71 @@ const BETA_GROUPS: [BetaGroup; 4] = [
         title: "β_t: constant disturbance d_t0, N·m (dashed: the prior's bounds)",
         first: 0,
         factor: 1.0,
+        unit: "N·m",
     },
     BetaGroup {
         id: "beta_area",
         title: "β_t: area correction ΔA at the bias contraction, and its shape, cm²",
         first: 2,
         factor: 1e4,
+        unit: "cm²",
     },
     BetaGroup {
         id: "beta_residual",
         title: "β_t: residual force correction ΔF_r at the bias contraction, and its shape, N",
         first: 4,
         factor: 1.0,
+        unit: "N",
     },
     BetaGroup {
         id: "beta_friction",
         title: "β_t: friction correction at the bias contraction and the reference pressure, and its shape, N",
         first: 6,
         factor: 1.0,
+        unit: "N",
     },
 ];
 
 /// The plots, by name in the toolbar, in the order drawn.
 pub const PLOT_NAMES: [&str; 7] = ["θ", "error", "d_c1", "d_c2", "β_t", "pressure", "duty"];
+
+/// Grid lines closer than this are hidden, px (egui_plot's default, set
+/// here because [`grid_marks`] reads the scale from it).
+const GRID_MIN_PX: f32 = 8.0;
+/// Least distance between two labelled ticks, px: on the y axis a label's
+/// height with room, little enough that the least plot (95 px inside its
+/// axes) has two labels at any range (a 1-2-5 step is at most 2.5 times
+/// this); on the x axis room for a "123.5 s".
+const Y_LABEL_PX: f64 = 16.0;
+const X_LABEL_PX: f64 = 80.0;
+/// Width of a y axis with labels up to "-0.25" and its unit beside them, px.
+const Y_AXIS_MIN_PX: f32 = 46.0;
+
+/// Grid marks at least `label_px` apart on an axis, one step of 1, 2 or
+/// 5 × 10ⁿ apart, each labelled: the axis reads at every range (egui_plot's
+/// own powers of ten leave a small range with the one label "0").
+fn grid_marks(input: &GridInput, label_px: f64) -> Vec<GridMark> {
+    // `base_step_size` is the value of GRID_MIN_PX pixels.
+    let value_per_px = input.base_step_size / f64::from(GRID_MIN_PX);
+    let Some(step) = ticks::nice_step(value_per_px * label_px) else {
+        return Vec::new();
+    };
+    let (lo, hi) = input.bounds;
+    let (first, last) = ((lo / step).ceil(), (hi / step).floor());
+    if !(first.is_finite() && last.is_finite()) || last - first > 1000.0 {
+        return Vec::new();
+    }
+    (0..=(last - first) as i64)
+        .map(|i| GridMark {
+            value: (first + i as f64) * step,
+            step_size: step,
+        })
+        .collect()
+}
+
+fn tick_text(mark: GridMark) -> String {
+    ticks::tick_label(mark.value, mark.step_size)
+}
 
 /// State of the plot area: paused or rolling, and the scratch buffer.
 #[derive(Debug, Default)]
@@ -125,10 +169,11 @@ impl TimePlots {
             _ => 0.0,
         };
         let deg = f64::to_degrees;
-        let plots: Vec<(&str, &str, Vec<Series>)> = vec![
+        let plots: Vec<(&str, &str, &str, Vec<Series>)> = vec![
             (
                 "theta",
                 "θ and θ_d, °",
+                "°",
                 vec![
                     series("θx", AXIS_COLORS[0], move |r| deg(r.theta_rad[0])),
                     series("θy", AXIS_COLORS[1], move |r| deg(r.theta_rad[1])),
@@ -139,6 +184,7 @@ impl TimePlots {
             (
                 "error",
                 "error z1 = θ − θ_d, °",
+                "°",
                 vec![
                     series("e x", AXIS_COLORS[0], move |r| deg(r.error_rad[0])),
                     series("e y", AXIS_COLORS[1], move |r| deg(r.error_rad[1])),
@@ -147,6 +193,7 @@ impl TimePlots {
             (
                 "dc1",
                 "disturbance estimate d_c1 (host), N·m",
+                "N·m",
                 vec![
                     series("d_c1 x", AXIS_COLORS[0], |r| r.dc1_n_m[0]),
                     series("d_c1 y", AXIS_COLORS[1], |r| r.dc1_n_m[1]),
@@ -159,6 +206,7 @@ impl TimePlots {
                 } else {
                     "d_c2 (nodes): not reported on this source"
                 },
+                "kPa/s",
                 (0..3)
                     .map(|i| {
                         series(&format!("d_c2 {}", i + 1), MUSCLE_COLORS[i], move |r| {
@@ -170,6 +218,7 @@ impl TimePlots {
             (
                 "pressure",
                 "p and p_d, kPa",
+                "kPa",
                 (0..3)
                     .flat_map(|i| {
                         [
@@ -186,6 +235,7 @@ impl TimePlots {
             (
                 "duty",
                 "duty command u, %",
+                "%",
                 (0..3)
                     .map(|i| {
                         series(&format!("u{}", i + 1), MUSCLE_COLORS[i], move |r| {
@@ -197,12 +247,12 @@ impl TimePlots {
         ];
         // β̂_t in physical units, two coordinates a plot, each against its bounds.
         let beta_index = PLOT_NAMES.iter().position(|n| *n == "β_t").unwrap_or(4);
-        let mut plots: Vec<(&str, String, Vec<Series>, bool)> = plots
+        let mut plots: Vec<(&str, String, &str, Vec<Series>, bool)> = plots
             .into_iter()
             .enumerate()
-            .map(|(k, (id, title, lines))| {
+            .map(|(k, (id, title, unit, lines))| {
                 let toggle = if k < beta_index { k } else { k + 1 };
-                (id, title.to_owned(), lines, shown[toggle])
+                (id, title.to_owned(), unit, lines, shown[toggle])
             })
             .collect();
         let beta_plots = BETA_GROUPS.iter().map(|g| {
@@ -221,20 +271,20 @@ impl TimePlots {
                     }
                 }
             }
-            (g.id, g.title.to_owned(), lines, shown[beta_index])
+            (g.id, g.title.to_owned(), g.unit, lines, shown[beta_index])
         });
         let tail = plots.split_off(beta_index);
         plots.extend(beta_plots);
         plots.extend(tail);
-        let n_shown = plots.iter().filter(|p| p.3).count().max(1);
+        let n_shown = plots.iter().filter(|p| p.4).count().max(1);
         let height = ((ui.available_height() - 8.0) / n_shown as f32).max(130.0);
         let columns = ui.available_width().max(100.0) as usize;
         let group = Id::unique("time_plots");
         let plots = plots
             .into_iter()
-            .filter_map(|(id, title, lines, s)| s.then_some((id, title, lines)));
+            .filter_map(|(id, title, unit, lines, s)| s.then_some((id, title, unit, lines)));
         egui::ScrollArea::vertical().show(ui, |ui| {
-            for (id, title, lines) in plots {
+            for (id, title, unit, lines) in plots {
                 ui.label(egui::RichText::new(title).small().strong());
                 let paused = self.paused;
                 let points = &mut self.points;
@@ -247,6 +297,19 @@ impl TimePlots {
                     .allow_zoom(paused)
                     .allow_scroll(paused)
                     .allow_boxed_zoom(paused)
+                    .grid_spacing(Rangef::new(GRID_MIN_PX, 300.0))
+                    .x_grid_spacer(|input| grid_marks(&input, X_LABEL_PX))
+                    .y_grid_spacer(|input| grid_marks(&input, Y_LABEL_PX))
+                    .x_axis_formatter(|mark, _| format!("{} s", tick_text(mark)))
+                    .custom_y_axes(vec![
+                        AxisHints::new_y()
+                            .label(unit)
+                            // One width for every plot, so their time axes line up.
+                            .min_thickness(Y_AXIS_MIN_PX)
+                            .formatter(|mark, _| tick_text(mark))
+                            // Every mark is a labelled one: show them all.
+                            .label_spacing(Rangef::new(0.0, 1.0)),
+                    ])
                     .show(ui, |plot| {
                         let (t0, t1) = if paused {
                             let b = plot.plot_bounds();
@@ -270,5 +333,64 @@ impl TimePlots {
                     });
             }
         });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use egui_plot::GridInput;
+
+    use super::{GRID_MIN_PX, Y_LABEL_PX, grid_marks, tick_text};
+
+    /// The least plot's 95 px over ranges from 10⁻⁷ to 10⁶ (the tracking
+    /// error's ±0.25°, a β̂ near zero, ±100 N·m, a pressure in Pa), around
+    /// zero and away from it.
+    #[test]
+    fn a_plot_axis_shows_several_distinct_values_at_every_range() {
+        let height_px = 95.0;
+        let mut span = 1e-7;
+        while span < 1e6 {
+            for centre in [0.0, 0.3 * span, -7.1 * span, 1000.0 * span] {
+                let bounds = (centre - span / 2.0, centre + span / 2.0);
+                let input = GridInput {
+                    bounds,
+                    base_step_size: span / height_px * f64::from(GRID_MIN_PX),
+                };
+                let marks = grid_marks(&input, Y_LABEL_PX);
+                let labels: Vec<String> = marks.iter().map(|m| tick_text(*m)).collect();
+                assert!(labels.len() >= 2, "{bounds:?}: {labels:?}");
+                let step_px = marks[0].step_size / span * height_px;
+                assert!(step_px >= Y_LABEL_PX, "{bounds:?}: {step_px} px");
+                for pair in labels.windows(2) {
+                    assert_ne!(pair[0], pair[1], "{bounds:?}: {labels:?}");
+                }
+                assert!(
+                    labels
+                        .iter()
+                        .any(|l| l.parse::<f64>().is_ok_and(|v| v != 0.0)),
+                    "{bounds:?}: {labels:?}"
+                );
+            }
+            span *= 1.37;
+        }
+    }
+
+    #[test]
+    fn a_degenerate_axis_gets_no_marks_rather_than_a_panic() {
+        for (bounds, base_step_size) in [
+            ((0.0, 1.0), 0.0),
+            ((0.0, 1.0), f64::NAN),
+            ((f64::NEG_INFINITY, f64::INFINITY), 0.1),
+            ((0.0, 1e12), 1e-12),
+        ] {
+            let marks = grid_marks(
+                &GridInput {
+                    bounds,
+                    base_step_size,
+                },
+                Y_LABEL_PX,
+            );
+            assert!(marks.len() <= 1001, "{bounds:?}: {} marks", marks.len());
+        }
     }
 }
