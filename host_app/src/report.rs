@@ -613,7 +613,7 @@ mod figures {
         RangedCoordf64::from(range.0..range.1)
             .key_points(max_ticks)
             .into_iter()
-            .map(|v| crate::ticks::tick_label(v, step))
+            .map(|v| crate::ticks::tick_label(v, step, range))
             .collect()
     }
 
@@ -650,8 +650,8 @@ mod figures {
                 .y_desc(panel.y_label.as_str())
                 .x_labels(X_TICKS)
                 .y_labels(Y_TICKS)
-                .x_label_formatter(&|x| crate::ticks::tick_label(*x, x_step))
-                .y_label_formatter(&|y| crate::ticks::tick_label(*y, y_step))
+                .x_label_formatter(&|x| crate::ticks::tick_label(*x, x_step, (x0, x1)))
+                .y_label_formatter(&|y| crate::ticks::tick_label(*y, y_step, (y0, y1)))
                 .label_style(("sans-serif", 13))
                 .light_line_style(WHITE.mix(0.0))
                 .draw()?;
@@ -744,6 +744,7 @@ mod tests {
         for data in [
             vec![0.0, 0.0],
             vec![-1e-9, -1e-9],
+            vec![1.0, 1.0004],
             vec![2e-7, 1.2e-6],
             vec![-0.25, 0.25],
             vec![-100.0, 100.0],

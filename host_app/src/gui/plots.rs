@@ -1,5 +1,7 @@
 //! The time plots: a rolling window over the history, paused to pan and zoom, every line min/max-decimated per pixel column.
 
+use std::ops::RangeInclusive;
+
 use egui::{Color32, Id, Rangef};
 use egui_plot::{AxisHints, GridInput, GridMark, Legend, Line, Plot, PlotPoints};
 
@@ -130,8 +132,8 @@ fn grid_marks(input: &GridInput, label_px: f64) -> Vec<GridMark> {
         .collect()
 }
 
-fn tick_text(mark: GridMark) -> String {
-    ticks::tick_label(mark.value, mark.step_size)
+fn tick_text(mark: GridMark, range: &RangeInclusive<f64>) -> String {
+    ticks::tick_label(mark.value, mark.step_size, (*range.start(), *range.end()))
 }
 
 /// State of the plot area: paused or rolling, and the scratch buffer.
@@ -300,13 +302,13 @@ impl TimePlots {
                     .grid_spacing(Rangef::new(GRID_MIN_PX, 300.0))
                     .x_grid_spacer(|input| grid_marks(&input, X_LABEL_PX))
                     .y_grid_spacer(|input| grid_marks(&input, Y_LABEL_PX))
-                    .x_axis_formatter(|mark, _| format!("{} s", tick_text(mark)))
+                    .x_axis_formatter(|mark, range| format!("{} s", tick_text(mark, range)))
                     .custom_y_axes(vec![
                         AxisHints::new_y()
                             .label(unit)
                             // One width for every plot, so their time axes line up.
                             .min_thickness(Y_AXIS_MIN_PX)
-                            .formatter(|mark, _| tick_text(mark))
+                            .formatter(tick_text)
                             // Every mark is a labelled one: show them all.
                             .label_spacing(Rangef::new(0.0, 1.0)),
                     ])
@@ -357,7 +359,8 @@ mod tests {
                     base_step_size: span / height_px * f64::from(GRID_MIN_PX),
                 };
                 let marks = grid_marks(&input, Y_LABEL_PX);
-                let labels: Vec<String> = marks.iter().map(|m| tick_text(*m)).collect();
+                let range = bounds.0..=bounds.1;
+                let labels: Vec<String> = marks.iter().map(|m| tick_text(*m, &range)).collect();
                 assert!(labels.len() >= 2, "{bounds:?}: {labels:?}");
                 let step_px = marks[0].step_size / span * height_px;
                 assert!(step_px >= Y_LABEL_PX, "{bounds:?}: {step_px} px");
