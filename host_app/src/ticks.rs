@@ -23,7 +23,7 @@ pub fn nice_step(min_step: f64) -> Option<f64> {
 /// rounding error away from it) reads as zero, not "-0.0".
 pub fn tick_label(value: f64, step: f64, range: (f64, f64)) -> String {
     let step = step.abs();
-    if !value.is_finite() || !(step.is_finite() && step > 0.0) {
+    if !value.is_finite() || !step.is_finite() || step <= 0.0 {
         return format!("{value}");
     }
     let value = if value.abs() < step * 1e-6 {
