@@ -9,12 +9,18 @@
 //! clamped to [atmosphere, 0.6 MPa gauge]; above 0.6 MPa the exhaust opens;
 //! a tripped watchdog latches the configured safe state until an NMT
 //! command; a transducer out of range closes the valves.
+//!
+//! The node also listens on its own identifiers (EMCY_n, SAMPLE_n,
+//! HEARTBEAT_n): its CAN controller does not receive what it sends itself,
+//! so a frame there comes from another transmitter. It is counted and
+//! reported by EMCY ([`ErrorCode::FOREIGN_TRANSMITTER`]); the fault clears
+//! after [`FOREIGN_QUIET_US`] without one.
 
 use heapless::Deque;
 use pamrig_protocol::embedded_can::Id;
 use pamrig_protocol::{
     DecodeError, Emergency, ErrorCode, ErrorRegister, Heartbeat, Message, MessageKind, NmtState,
-    NodeSample, SetpointMode, StatusFlags, SyncCounter,
+    NodeSample, Owner, SetpointMode, StatusFlags, SyncCounter,
 };
 
 use crate::config::{NodeConfig, SafeState};
@@ -41,6 +47,7 @@ struct ActiveFaults {
     length_sensor: bool,
     stale: bool,
     invalid: bool,
+    foreign: bool,
 }
 
 impl ActiveFaults {
@@ -51,6 +58,7 @@ impl ActiveFaults {
             || self.length_sensor
             || self.stale
             || self.invalid
+            || self.foreign
     }
 
     fn register(&self) -> ErrorRegister {
@@ -58,7 +66,7 @@ impl ActiveFaults {
         if self.any() {
             r |= ErrorRegister::GENERIC;
         }
-        if self.watchdog || self.stale || self.invalid {
+        if self.watchdog || self.stale || self.invalid || self.foreign {
             r |= ErrorRegister::COMMUNICATION;
         }
         if self.overpressure || self.pressure_sensor || self.length_sensor {
@@ -70,6 +78,10 @@ impl ActiveFaults {
 
 /// Capacity of the transmit queue.
 const TX_CAPACITY: usize = 16;
+
+/// The foreign-transmitter fault clears after this long without a frame
+/// on the node's own identifiers, µs; the next one reports it again.
+pub const FOREIGN_QUIET_US: u64 = 1_000_000;
 
 /// A driver node's whole state.
 #[derive(Debug)]
@@ -86,6 +98,8 @@ pub struct Node {
     tx: Deque<Message, TX_CAPACITY>,
     tx_dropped: u32,
     rejected_frames: u32,
+    foreign_frames: u32,
+    last_foreign_us: u64,
     next_tick_us: u64,
     next_heartbeat_us: u64,
     boot_sent: bool,
@@ -110,6 +124,8 @@ impl Node {
             tx: Deque::new(),
             tx_dropped: 0,
             rejected_frames: 0,
+            foreign_frames: 0,
+            last_foreign_us: 0,
             next_tick_us: 0,
             next_heartbeat_us: 0,
             boot_sent: false,
@@ -177,6 +193,12 @@ impl Node {
         self.rejected_frames
     }
 
+    /// Frames received on the node's own identifiers (EMCY_n, SAMPLE_n,
+    /// HEARTBEAT_n) since power-up or reset: another transmitter's.
+    pub fn foreign_frames(&self) -> u32 {
+        self.foreign_frames
+    }
+
     /// Messages dropped because the transmit queue was full.
     pub fn tx_dropped(&self) -> u32 {
         self.tx_dropped
@@ -199,12 +221,16 @@ impl Node {
     }
 
     fn emergency(&mut self, code: ErrorCode, raw: i16) {
+        self.emergency_data(code, raw.to_le_bytes(), [0, 0]);
+    }
+
+    /// An EMCY with node data: the SYNC counter, `raw`, `extra`.
+    fn emergency_data(&mut self, code: ErrorCode, raw: [u8; 2], extra: [u8; 2]) {
         let sync = self.watchdog.current_cycle().map_or(0, SyncCounter::get);
-        let [lo, hi] = raw.to_le_bytes();
         let emcy = Emergency {
             code,
             register: self.faults.register(),
-            data: [sync, lo, hi, 0, 0],
+            data: [sync, raw[0], raw[1], extra[0], extra[1]],
         };
         self.send(Message::Emergency(self.config.node_id, emcy));
     }
@@ -247,6 +273,10 @@ impl Node {
             return;
         }
         let me = self.config.node_id;
+        if Owner::of(id) == Some(Owner::Node(me)) {
+            self.on_foreign(id, now_us);
+            return;
+        }
         let message = match Message::decode_parts(id, remote, data) {
             Ok(m) => m,
             Err(e) => {
@@ -323,16 +353,41 @@ impl Node {
         }
     }
 
-    /// The node's acceptance filter: NMT, SYNC and its own setpoint. The
-    /// other nodes' samples and setpoints, heartbeats and EMCYs are none of
-    /// its business; [`Node::on_frame`] drops them undecoded, and a HAL
-    /// whose CAN controller has filter banks can program them from this.
+    /// The node's acceptance filter: NMT, SYNC and its own setpoint, and
+    /// its own EMCY, sample and heartbeat identifiers, on which only another
+    /// transmitter's frames arrive. The other nodes' frames are none of its
+    /// business; [`Node::on_frame`] drops them undecoded, and a HAL whose
+    /// CAN controller has filter banks can program them from this.
     pub fn accepts(&self, id: Id) -> bool {
         let Id::Standard(id) = id else { return false };
         let raw = id.as_raw();
+        let me = self.config.node_id;
         raw == MessageKind::Nmt.cob_base()
             || raw == MessageKind::Sync.cob_base()
-            || raw == MessageKind::Setpoint.cob_id(self.config.node_id)
+            || raw == MessageKind::Setpoint.cob_id(me)
+            || raw == MessageKind::Emergency.cob_id(me)
+            || raw == MessageKind::Sample.cob_id(me)
+            || raw == MessageKind::Heartbeat.cob_id(me)
+    }
+
+    /// A frame on one of the node's own identifiers: counted, and reported
+    /// by EMCY when the fault appears (node data: the identifier, the count).
+    fn on_foreign(&mut self, id: Id, now_us: u64) {
+        self.foreign_frames = self.foreign_frames.saturating_add(1);
+        self.last_foreign_us = now_us;
+        if !self.faults.foreign {
+            self.faults.foreign = true;
+            let raw = match id {
+                Id::Standard(s) => s.as_raw(),
+                Id::Extended(_) => 0,
+            };
+            let count = u16::try_from(self.foreign_frames).unwrap_or(u16::MAX);
+            self.emergency_data(
+                ErrorCode::FOREIGN_TRANSMITTER,
+                raw.to_le_bytes(),
+                count.to_le_bytes(),
+            );
+        }
     }
 
     /// A frame on this node's setpoint identifier that did not decode:
@@ -383,6 +438,9 @@ impl Node {
         };
         if let Some(cause) = self.watchdog.poll(now_us) {
             self.trip(cause);
+        }
+        if self.faults.foreign && now_us.saturating_sub(self.last_foreign_us) >= FOREIGN_QUIET_US {
+            self.set_fault(|f| &mut f.foreign, false, ErrorCode::NO_ERROR, 0);
         }
         // Overpressure, whatever the setpoint: the exhaust opens above the limit.
         if let Ok(p) = pressure {

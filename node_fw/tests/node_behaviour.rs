@@ -152,12 +152,17 @@ fn commands_for_other_nodes_are_ignored() {
 }
 
 #[test]
-fn the_acceptance_filter_takes_nmt_sync_and_this_nodes_setpoint_only() {
+fn the_acceptance_filter_takes_nmt_sync_this_nodes_setpoint_and_its_own_identifiers() {
     let node = Node::new(NodeConfig::new(me()));
     let accepted: Vec<u16> = (0..0x800)
         .filter(|&raw| node.accepts(Id::Standard(StandardId::new(raw).unwrap())))
         .collect();
-    assert_eq!(accepted, [0x000, 0x080, 0x200 + u16::from(ME)]);
+    let me = u16::from(ME);
+    // NMT, SYNC, EMCY_2, SAMPLE_2, SETPOINT_2, HEARTBEAT_2.
+    assert_eq!(
+        accepted,
+        [0x000, 0x080, 0x080 + me, 0x180 + me, 0x200 + me, 0x700 + me]
+    );
     let extended = pamrig_protocol::embedded_can::ExtendedId::new(0x080).unwrap();
     assert!(!node.accepts(Id::Extended(extended)));
 }
@@ -387,4 +392,65 @@ fn samples_carry_the_loops_duty_command_not_the_pwms_applied_duty() {
     node.tick(t + 1_000, Ok(2e5), Ok(0.06));
     assert_eq!(node.duty_cmd(), 0.0);
     assert_eq!(node.applied_duty(), -1.0);
+}
+
+fn foreign_emcys(sent: &[Message]) -> Vec<pamrig_protocol::Emergency> {
+    sent.iter()
+        .filter_map(|m| match m {
+            Message::Emergency(n, e) if *n == me() && e.code == ErrorCode::FOREIGN_TRANSMITTER => {
+                Some(*e)
+            }
+            _ => None,
+        })
+        .collect()
+}
+
+#[test]
+fn frames_on_its_own_identifiers_are_counted_reported_once_and_cleared_when_quiet() {
+    // Pre-operational, so that a second without SYNC trips no watchdog.
+    let mut node = Node::new(NodeConfig::new(me()));
+    node.tick(0, Ok(2e5), Ok(0.06));
+    drain(&mut node);
+    let own_sample = Id::Standard(StandardId::new(0x180 + u16::from(ME)).unwrap());
+    let own_heartbeat = Id::Standard(StandardId::new(0x700 + u16::from(ME)).unwrap());
+    let own_emcy = Id::Standard(StandardId::new(0x080 + u16::from(ME)).unwrap());
+    // Other nodes' identifiers are not this node's: not counted.
+    for raw in [0x181, 0x183, 0x701, 0x083] {
+        node.on_frame(Id::Standard(StandardId::new(raw).unwrap()), false, &[0; 8], 500);
+    }
+    assert_eq!(node.foreign_frames(), 0);
+    assert!(foreign_emcys(&drain(&mut node)).is_empty());
+
+    // A well-formed sample with this node's identity, then garbage on its
+    // heartbeat and EMCY identifiers, remote frames included.
+    node.on_frame(own_sample, false, &[1, 2, 3, 4, 5, 6, 7, 0], 1_000);
+    let sent = drain(&mut node);
+    let emcy = foreign_emcys(&sent);
+    assert_eq!(emcy.len(), 1, "{sent:?}");
+    assert_eq!(emcy[0].data[1..5], [0x82, 0x01, 1, 0], "identifier 0x182, count 1");
+    assert!(emcy[0].register.contains(pamrig_protocol::ErrorRegister::COMMUNICATION));
+    node.on_frame(own_heartbeat, false, &[5], 2_000);
+    node.on_frame(own_emcy, true, &[], 3_000);
+    assert_eq!(node.foreign_frames(), 3);
+    assert!(foreign_emcys(&drain(&mut node)).is_empty(), "reported once while it lasts");
+    // A foreign frame is not acted on: no state change, no trip.
+    assert_eq!(node.nmt_state(), NmtState::PreOperational);
+    assert_eq!(node.tripped(), None);
+
+    // Quiet for less than the hold time: still active; then cleared.
+    node.tick(3_000 + pamrig_node_fw::node::FOREIGN_QUIET_US - 1, Ok(2e5), Ok(0.06));
+    assert!(drain(&mut node).iter().all(|m| !matches!(m, Message::Emergency(..))));
+    let t = 3_000 + pamrig_node_fw::node::FOREIGN_QUIET_US;
+    node.tick(t, Ok(2e5), Ok(0.06));
+    let sent = drain(&mut node);
+    assert!(
+        sent.iter()
+            .any(|m| matches!(m, Message::Emergency(_, e) if e.code == ErrorCode::NO_ERROR)),
+        "{sent:?}"
+    );
+    // The next one is reported again, with the running count.
+    node.on_frame(own_sample, false, &[0; 8], t + 10);
+    let emcy = foreign_emcys(&drain(&mut node));
+    assert_eq!(emcy.len(), 1);
+    assert_eq!(emcy[0].data[3..5], [4, 0]);
 }

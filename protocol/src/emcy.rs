@@ -85,6 +85,11 @@ impl ErrorCode {
     pub const PRESSURE_SENSOR_RANGE: ErrorCode = ErrorCode(0xFF20);
     /// The length transducer read outside its range.
     pub const LENGTH_SENSOR_RANGE: ErrorCode = ErrorCode(0xFF21);
+    /// A frame arrived on one of the node's own identifiers (its EMCY,
+    /// sample or heartbeat): another transmitter sends with the node's
+    /// identity. Node data bytes 1–2 hold that identifier, bytes 3–4 how
+    /// many such frames the node has received (saturating).
+    pub const FOREIGN_TRANSMITTER: ErrorCode = ErrorCode(0xFF30);
 
     /// A short description of the codes pamrig's nodes send, else of the
     /// CiA 301 error class of the high byte.
@@ -99,6 +104,7 @@ impl ErrorCode {
             Self::OVERPRESSURE => "overpressure: exhaust forced open",
             Self::PRESSURE_SENSOR_RANGE => "pressure sensor out of range",
             Self::LENGTH_SENSOR_RANGE => "length sensor out of range",
+            Self::FOREIGN_TRANSMITTER => "another transmitter sends on this node's identifiers",
             ErrorCode(code) => match code >> 12 {
                 0x1 => "generic error",
                 0x2 => "current",
