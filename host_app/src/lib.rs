@@ -10,6 +10,7 @@ pub mod calibrate;
 pub mod candump;
 pub mod control;
 pub mod decode;
+pub mod fault_log;
 pub mod gui;
 pub mod live;
 pub mod nominal_file;

@@ -30,6 +30,7 @@ use crate::control::controller::Controller;
 use crate::control::indexes::{IndexAccumulator, Indexes};
 use crate::control::model::NominalModel;
 use crate::control::trajectory::{Reference, Trajectory};
+use crate::fault_log::CountedFault;
 use crate::nominal_file::NominalFile;
 use crate::record::{LogClock, RecordHandle, Recorder};
 use crate::session::{
@@ -211,8 +212,11 @@ pub struct Snapshot {
     pub bus_load_percent: Option<f64>,
     /// The three nodes.
     pub nodes: [NodeSnapshot; 3],
-    /// Faults and emergencies, newest last.
-    pub faults: Vec<String>,
+    /// Faults and emergencies, each counted once, most recent first.
+    pub faults: Vec<CountedFault>,
+    /// Frames from another transmitter on the host's identifiers, per
+    /// identifier (DBC name, count); the total is in `stats`.
+    pub foreign_by_id: Vec<(String, u64)>,
     /// The run, if one is on (also after Stop: its last indexes).
     pub run: Option<RunSnapshot>,
     /// Whether the controller runs now.
@@ -369,6 +373,13 @@ pub fn node_health(
         faults.push("in error (EMCY)".to_owned());
         worse(Health::Fault);
     }
+    if view.foreign_reported > 0 {
+        faults.push(format!(
+            "{} foreign frames on its identifiers (its count)",
+            view.foreign_reported
+        ));
+        worse(Health::Warning);
+    }
     if let Some(s) = view.sample {
         let words = [
             (StatusFlags::WATCHDOG, "watchdog tripped", Health::Fault),
@@ -434,6 +445,7 @@ impl LiveLoop {
             link,
             Supervision {
                 sync_period_s: SYNC_PERIOD_S,
+                foreign_policy: options.config.supervision.foreign_frames,
                 ..Supervision::default()
             },
         );
@@ -571,6 +583,8 @@ impl LiveLoop {
             }
             Command::SetConfig(config) => {
                 self.config = *config;
+                self.session
+                    .set_foreign_policy(self.config.supervision.foreign_frames);
                 if let Some(c) = self.session.controller_mut() {
                     c.set_config(&self.config);
                 }
@@ -879,7 +893,8 @@ impl LiveLoop {
                 node_nmt: std::array::from_fn(|i| rig.rig().nodes()[i].nmt_state()),
             }
         });
-        let faults = s.faults();
+        let mut faults = s.fault_log().latest_first();
+        faults.truncate(FAULTS_SHOWN);
         Snapshot {
             source: self.source.clone(),
             builtin: self.builtin,
@@ -891,7 +906,12 @@ impl LiveLoop {
                 LoadGauge::Tap { percent, .. } => *percent,
             },
             nodes,
-            faults: faults[faults.len().saturating_sub(FAULTS_SHOWN)..].to_vec(),
+            faults,
+            foreign_by_id: s
+                .foreign_by_id()
+                .iter()
+                .map(|(raw, n)| (crate::session::id_name(*raw), *n))
+                .collect(),
             run: self.run.as_ref().map(|r| RunSnapshot {
                 kind: r.kind,
                 trajectory: r.trajectory,
@@ -942,6 +962,7 @@ fn empty_snapshot(config: &ControllerConfig) -> Snapshot {
             health: Health::Unknown,
         }),
         faults: Vec::new(),
+        foreign_by_id: Vec::new(),
         run: None,
         running: false,
         config: config.clone(),

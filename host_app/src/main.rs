@@ -101,6 +101,11 @@ struct RunArgs {
     /// Controller configuration file.
     #[arg(long, value_name = "FILE")]
     config: Option<std::path::PathBuf>,
+    /// What a foreign transmitter on the bus leads to, in place of the
+    /// configuration's `supervision.foreign_frames`: warn (count and
+    /// report) or stop (also every node to its safe state).
+    #[arg(long, value_enum, value_name = "POLICY")]
+    foreign_frames: Option<ForeignArg>,
     /// Nominal-model file (`pamrig calibrate`) for the controller, in place
     /// of the plant file's [nominal].
     #[arg(long, value_name = "FILE")]
@@ -124,6 +129,12 @@ struct RunArgs {
     /// Print one JSON object instead of the table.
     #[arg(long)]
     json: bool,
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+enum ForeignArg {
+    Warn,
+    Stop,
 }
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug)]
@@ -226,7 +237,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
 }
 
 fn run_experiment(args: RunArgs, mut out: impl Write) -> anyhow::Result<()> {
-    use pamrig::control::config::{ControllerConfig, ControllerKind};
+    use pamrig::control::config::{ControllerConfig, ControllerKind, ForeignPolicy};
     use pamrig::control::trajectory::Trajectory;
     use pamrig::record::Recorder;
     use pamrig::runner::{RunSpec, metadata, run_on};
@@ -269,10 +280,15 @@ fn run_experiment(args: RunArgs, mut out: impl Write) -> anyhow::Result<()> {
     if let Some(seed) = args.seed {
         plant.seed = seed;
     }
-    let config = match &args.config {
+    let mut config = match &args.config {
         Some(path) => ControllerConfig::load(path)?,
         None => ControllerConfig::paper()?,
     };
+    match args.foreign_frames {
+        Some(ForeignArg::Warn) => config.supervision.foreign_frames = ForeignPolicy::Warn,
+        Some(ForeignArg::Stop) => config.supervision.foreign_frames = ForeignPolicy::Stop,
+        None => {}
+    }
     let [ax, ay] = match args.amp_deg.as_slice() {
         [x, y] => [x.to_radians(), y.to_radians()],
         other => anyhow::bail!("--amp-deg takes two values X,Y, got {other:?}"),
@@ -392,6 +408,8 @@ fn run_experiment(args: RunArgs, mut out: impl Write) -> anyhow::Result<()> {
             "max_pressure_pa": result.max_pressure_pa,
             "missed_samples": result.missed_samples,
             "faults": result.faults,
+            "foreign_frames": result.foreign_frames,
+            "foreign_by_id": result.foreign_by_id,
             "sim_speed_x": result.sim_speed_x,
             "beta_t_names": pamrig::control::parameters::BETA_NAMES,
             "beta_t_units": pamrig::control::parameters::BETA_UNITS,
@@ -414,9 +432,10 @@ fn run_experiment(args: RunArgs, mut out: impl Write) -> anyhow::Result<()> {
         write!(out, "{}", i.table())?;
         writeln!(
             out,
-            "max pressure {:.1} kPa, {} missed samples",
+            "max pressure {:.1} kPa, {} missed samples, {} foreign frames",
             result.max_pressure_pa * 1e-3,
-            result.missed_samples
+            result.missed_samples,
+            result.foreign_frames
         )?;
         for f in &result.faults {
             writeln!(out, "fault: {f}")?;
@@ -424,7 +443,10 @@ fn run_experiment(args: RunArgs, mut out: impl Write) -> anyhow::Result<()> {
     }
     out.flush()?;
     match &result.aborted {
-        Some(why) => anyhow::bail!("{why}: {}", result.faults.join("; ")),
+        Some(why) => {
+            let faults: Vec<String> = result.faults.iter().map(ToString::to_string).collect();
+            anyhow::bail!("{why}: {}", faults.join("; "))
+        }
         None => Ok(()),
     }
 }

@@ -11,9 +11,11 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use crate::control::indexes::{IndexAccumulator, Indexes};
+use crate::fault_log::FaultLog;
 use crate::record::read::{Entry, ReadError, RecordingReader};
 use crate::record::{
-    Estimates, Nodes, Posture, RECORDER_METADATA, RUN_METADATA, RecorderStatus, Topic, TopicCounts,
+    BusStatus, Estimates, Nodes, Posture, RECORDER_METADATA, RUN_METADATA, RecorderStatus, Topic,
+    TopicCounts,
 };
 
 /// `pamrig report` options.
@@ -99,6 +101,12 @@ pub struct Recording {
     pub other_messages: u64,
     /// Why the file ended early, if it did.
     pub truncation: Option<String>,
+    /// The last `/bus` message.
+    pub last_bus: Option<BusStatus>,
+    /// The nodes' faults of `/nodes` ("node N: …"), counted: one count per
+    /// cycle in which the fault was active, with its first and last time
+    /// (`t_s` of the trajectory).
+    pub faults: FaultLog,
 }
 
 impl Recording {
@@ -127,7 +135,10 @@ impl Recording {
                     rec.messages.estimates += 1;
                     rec.estimates.push(e);
                 }
-                Entry::Bus(..) => rec.messages.bus += 1,
+                Entry::Bus(_, b) => {
+                    rec.messages.bus += 1;
+                    rec.last_bus = Some(b);
+                }
                 Entry::Recorder(_, s) => {
                     rec.messages.recorder += 1;
                     rec.last_status = Some(s);
@@ -143,6 +154,14 @@ impl Recording {
         // Stable: messages of one cycle keep their file order.
         rec.posture.sort_by_key(|p| p.cycle);
         rec.estimates.sort_by_key(|e| e.cycle);
+        for n in rec.nodes.values() {
+            for node in &n.nodes {
+                for f in &node.faults {
+                    rec.faults
+                        .record(&format!("node {}: {f}", node.node), n.t_s);
+                }
+            }
+        }
         Ok(rec)
     }
 
@@ -249,6 +268,9 @@ pub fn run(args: &ReportArgs, mut out: impl Write) -> Result<(), ReportError> {
             "messages": rec.messages,
             "dropped": dropped,
             "truncated": rec.truncation,
+            "faults": rec.faults.entries(),
+            "foreign_frames": rec.last_bus.as_ref().map(|b| b.foreign_frames),
+            "foreign_by_id": rec.last_bus.as_ref().map(|b| &b.foreign_by_id),
             "figures": figures,
         });
         writeln!(out, "{v}").map_err(io)?;
@@ -294,6 +316,30 @@ pub fn run(args: &ReportArgs, mut out: impl Write) -> Result<(), ReportError> {
             .map_err(io)?;
         }
         write!(out, "{}", i.table()).map_err(io)?;
+        if let Some(b) = &rec.last_bus
+            && b.foreign_frames > 0
+        {
+            let per_id: Vec<String> = b
+                .foreign_by_id
+                .iter()
+                .map(|(name, n)| format!("{name} {n}"))
+                .collect();
+            writeln!(
+                out,
+                "{} foreign frames on the host's identifiers: {}",
+                b.foreign_frames,
+                per_id.join(", ")
+            )
+            .map_err(io)?;
+        }
+        for f in rec.faults.entries() {
+            writeln!(
+                out,
+                "fault: {} in {} cycles, {:.3}–{:.3} s",
+                f.fault, f.count, f.first_s, f.last_s
+            )
+            .map_err(io)?;
+        }
         for f in &figures {
             writeln!(out, "figure: {}", f.display()).map_err(io)?;
         }

@@ -12,6 +12,7 @@ use crate::control::controller::Controller;
 use crate::control::indexes::{IndexAccumulator, Indexes};
 use crate::control::model::NominalModel;
 use crate::control::trajectory::{Reference, Trajectory};
+use crate::fault_log::CountedFault;
 use crate::nominal_file::NominalFile;
 use crate::record::{BusStatus, Estimates, LogClock, NodeStatus, Nodes, Posture, RecordHandle};
 use crate::session::{
@@ -101,8 +102,14 @@ pub struct RunResult {
     pub max_pressure_pa: f64,
     /// Samples that did not arrive in their cycle.
     pub missed_samples: u64,
-    /// What went wrong, in words (EMCY, lost nodes, supervision).
-    pub faults: Vec<String>,
+    /// What went wrong, in words (EMCY, lost nodes, supervision, foreign
+    /// transmitters), each distinct fault once with its count.
+    pub faults: Vec<CountedFault>,
+    /// Frames the host received on its own identifiers (NMT, SYNC,
+    /// SETPOINT_n): another transmitter's.
+    pub foreign_frames: u64,
+    /// The same per identifier, by DBC name ("SYNC", "SETPOINT_2").
+    pub foreign_by_id: BTreeMap<String, u64>,
     /// Simulated time over wall-clock time.
     pub sim_speed_x: f64,
     /// Simulated time actually run, s.
@@ -226,6 +233,7 @@ pub fn run_on(
         Supervision {
             sync_period_s: spec.sync_period_s,
             max_missed: spec.max_missed,
+            foreign_policy: spec.config.supervision.foreign_frames,
             ..Supervision::default()
         },
     );
@@ -367,6 +375,8 @@ pub fn run_on(
         max_pressure_pa,
         missed_samples: stats.missed_samples,
         faults: session.faults().to_vec(),
+        foreign_frames: stats.foreign_frames,
+        foreign_by_id: foreign_by_name(&session),
         sim_speed_x: if wall_s > 0.0 {
             simulated / wall_s
         } else {
@@ -378,6 +388,15 @@ pub fn run_on(
         trace,
         beta,
     })
+}
+
+/// The session's foreign frames per identifier, by DBC name.
+pub fn foreign_by_name(session: &Session) -> BTreeMap<String, u64> {
+    session
+        .foreign_by_id()
+        .iter()
+        .map(|(raw, n)| (crate::session::id_name(*raw), *n))
+        .collect()
 }
 
 impl BetaSummary {
@@ -501,6 +520,8 @@ pub(crate) fn record_cycle(
                 rejected_frames: stats.rejected_frames,
                 missed_samples: stats.missed_samples,
                 error_frames: stats.error_frames,
+                foreign_frames: stats.foreign_frames,
+                foreign_by_id: foreign_by_name(session),
             },
         );
     }

@@ -16,15 +16,27 @@
 //! refuses it, its samples are counted as rejected, and one that appears
 //! later (a node reflashed and booted again) is lost like a silent one.
 //!
+//! Foreign transmitters: the host owns NMT, SYNC and every SETPOINT_n
+//! ([`Owner`]) and never receives its own frames back, so every frame it
+//! receives on one of them came from another transmitter. Such frames are
+//! counted per identifier ([`Session::foreign_by_id`]) and reported as a
+//! fault; a node that sees its own identifiers used reports it by EMCY
+//! (`0xFF30`). [`Supervision::foreign_policy`] says whether the session then
+//! goes on (`warn`) or sends every node to its safe state (`stop`).
+//!
+//! Faults are counted, not repeated ([`FaultLog`]).
+//!
 //! Every frame sent and received passes the session's [`FrameTap`], which is
 //! how the MCAP recorder sees the traffic.
 
+use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
 use nalgebra::Vector3;
+use pamrig_protocol::embedded_can::{Frame as _, Id};
 use pamrig_protocol::{
-    Message, NmtCommand, NmtCommandSpecifier, NmtState, NmtTarget, NodeId, NodeSample,
-    NodeSetpoint, PROTOCOL_VERSION, SetpointMode, StatusFlags, SyncCounter,
+    ErrorCode, Message, MessageKind, NmtCommand, NmtCommandSpecifier, NmtState, NmtTarget, NodeId,
+    NodeSample, NodeSetpoint, Owner, PROTOCOL_VERSION, SetpointMode, StatusFlags, SyncCounter,
 };
 use pamrig_sim::PlantFile;
 use pamrig_sim::bus::{BusConfig, BusLoadMeter, VirtualBus, VirtualEndpoint};
@@ -32,8 +44,10 @@ use pamrig_sim::rig::Rig;
 use pamrig_sim::transport::{SocketCanTransport, Transport, TransportError};
 use socketcan::{CanAnyFrame, CanFrame};
 
+use crate::control::config::ForeignPolicy;
 use crate::control::controller::{ControlOutput, Controller};
 use crate::control::trajectory::Reference;
+use crate::fault_log::{CountedFault, FaultLog};
 
 /// The driver nodes' ids, muscle 1..3.
 pub const NODES: [u8; 3] = [1, 2, 3];
@@ -316,6 +330,20 @@ impl Link for CanLink {
     }
 }
 
+/// A protocol identifier's DBC name ("SYNC", "SETPOINT_2"), or its hex
+/// value for one outside the protocol.
+pub fn id_name(raw: u16) -> String {
+    let id = pamrig_protocol::embedded_can::StandardId::new(raw).map(Id::Standard);
+    match id.map(MessageKind::classify) {
+        Some(Ok((kind, Some(node)))) => format!("{}_{node}", kind.dbc_prefix()),
+        Some(Ok((kind, None))) => kind.dbc_prefix().to_owned(),
+        _ => format!("0x{raw:03X}"),
+    }
+}
+
+/// Emergencies kept per node for the GUI (the fault log counts them all).
+const MAX_EMERGENCIES_KEPT: usize = 32;
+
 fn is_sync(frame: &CanAnyFrame) -> bool {
     !matches!(frame, CanAnyFrame::Error(_))
         && matches!(Message::decode(frame), Ok(Message::Sync(_)))
@@ -365,6 +393,9 @@ pub struct Supervision {
     pub max_missed: u32,
     /// Heartbeat age that makes a node lost, s.
     pub heartbeat_timeout_s: f64,
+    /// What a foreign transmitter leads to: a report only, or every node to
+    /// its safe state (while the nodes are ready, holding or running).
+    pub foreign_policy: ForeignPolicy,
 }
 
 impl Default for Supervision {
@@ -373,6 +404,7 @@ impl Default for Supervision {
             sync_period_s: 0.002,
             max_missed: 10,
             heartbeat_timeout_s: 3.0 * HEARTBEAT_PERIOD_S,
+            foreign_policy: ForeignPolicy::Warn,
         }
     }
 }
@@ -394,12 +426,16 @@ pub struct NodeView {
     pub fresh: bool,
     /// Consecutive cycles without its sample.
     pub missed_run: u32,
-    /// Its emergencies since the session began, in words.
+    /// Its last emergencies, in words (at most 32; a repeat of the last
+    /// one is not added again: the session's fault log counts them all).
     pub emergencies: Vec<String>,
     /// The node's error code is non-zero (its last EMCY reported a fault).
     pub in_error: bool,
     /// The last setpoint sent to it.
     pub setpoint: Option<NodeSetpoint>,
+    /// The most frames on its own identifiers from another transmitter its
+    /// EMCYs (`0xFF30`) reported.
+    pub foreign_reported: u16,
 }
 
 impl NodeView {
@@ -449,8 +485,13 @@ pub struct SessionStats {
     pub frames_rx: u64,
     /// Frames sent.
     pub frames_tx: u64,
-    /// Received frames that are not of the protocol (bad id, length or content).
+    /// Received frames that are not of the protocol (bad id, length or
+    /// content); frames on the host's own identifiers are counted in
+    /// `foreign_frames` instead.
     pub rejected_frames: u64,
+    /// Received frames on the host's own identifiers (NMT, SYNC,
+    /// SETPOINT_n): another transmitter's.
+    pub foreign_frames: u64,
     /// Error frames received.
     pub error_frames: u64,
     /// Samples that did not arrive in their cycle.
@@ -506,7 +547,9 @@ pub struct Session {
     state: SessionState,
     nodes: [NodeView; 3],
     stats: SessionStats,
-    faults: Vec<String>,
+    faults: FaultLog,
+    foreign_by_id: BTreeMap<u16, u64>,
+    foreign_new: bool,
     controller: Option<Controller>,
     start_cycle: u64,
 }
@@ -525,7 +568,9 @@ impl Session {
                 ..NodeView::default()
             }),
             stats: SessionStats::default(),
-            faults: Vec::new(),
+            faults: FaultLog::new(),
+            foreign_by_id: BTreeMap::new(),
+            foreign_new: false,
             controller: None,
             start_cycle: 0,
         }
@@ -561,9 +606,26 @@ impl Session {
         self.stats
     }
 
-    /// Faults and emergencies so far, in words.
-    pub fn faults(&self) -> &[String] {
+    /// Faults and emergencies so far, each counted once, in the order they
+    /// first occurred.
+    pub fn faults(&self) -> &[CountedFault] {
+        self.faults.entries()
+    }
+
+    /// The fault log.
+    pub fn fault_log(&self) -> &FaultLog {
         &self.faults
+    }
+
+    /// Frames received on the host's own identifiers, per identifier (raw
+    /// 11-bit COB-ID; see [`id_name`]).
+    pub fn foreign_by_id(&self) -> &BTreeMap<u16, u64> {
+        &self.foreign_by_id
+    }
+
+    /// What a foreign transmitter leads to from now on.
+    pub fn set_foreign_policy(&mut self, policy: ForeignPolicy) {
+        self.supervision.foreign_policy = policy;
     }
 
     /// The link's clock, s.
@@ -609,6 +671,12 @@ impl Session {
             self.stats.error_frames += 1;
             return;
         }
+        if let id @ Id::Standard(raw) = frame.id()
+            && Owner::of(id) == Some(Owner::Host)
+        {
+            self.on_foreign(t_s, raw.as_raw());
+            return;
+        }
         let Ok(m) = Message::decode(frame) else {
             self.stats.rejected_frames += 1;
             return;
@@ -632,18 +700,55 @@ impl Session {
                 self.nodes[i].protocol_version = Some(h.protocol_version);
             }
             (Message::Emergency(n, e), Some(i)) => {
-                let in_error = e.code != pamrig_protocol::ErrorCode::NO_ERROR;
+                let in_error = e.code != ErrorCode::NO_ERROR;
                 self.nodes[i].in_error = in_error;
+                if e.code == ErrorCode::FOREIGN_TRANSMITTER {
+                    let count = u16::from_le_bytes([e.data[3], e.data[4]]);
+                    let node = &mut self.nodes[i];
+                    node.foreign_reported = node.foreign_reported.max(count);
+                    self.foreign_new = true;
+                }
                 if in_error {
-                    let text = format!("node {n}: EMCY 0x{:04X} {}", e.code.0, e.code.describe());
-                    self.nodes[i].emergencies.push(text.clone());
-                    self.faults.push(text);
+                    // A code pamrig's nodes never send is likely another
+                    // transmitter's, but the host cannot tell: it says so.
+                    let origin = if e.code.is_pamrig_code() {
+                        ""
+                    } else {
+                        " (not a code pamrig's nodes send)"
+                    };
+                    let text = format!(
+                        "node {n}: EMCY 0x{:04X} {}{origin}",
+                        e.code.0,
+                        e.code.describe()
+                    );
+                    let emergencies = &mut self.nodes[i].emergencies;
+                    if emergencies.last() != Some(&text) {
+                        if emergencies.len() >= MAX_EMERGENCIES_KEPT {
+                            emergencies.remove(0);
+                        }
+                        emergencies.push(text.clone());
+                    }
+                    self.faults.record(&text, t_s);
                 }
             }
             // Messages of nodes that are not ours, and host messages another
             // master sends, are not the host's business.
             _ => {}
         }
+    }
+
+    /// A frame on one of the host's identifiers: another transmitter's.
+    fn on_foreign(&mut self, t_s: f64, raw: u16) {
+        self.stats.foreign_frames += 1;
+        *self.foreign_by_id.entry(raw).or_insert(0) += 1;
+        self.foreign_new = true;
+        self.faults.record(
+            &format!(
+                "another transmitter sends {} (0x{raw:03X}), an identifier of the host",
+                id_name(raw)
+            ),
+            t_s,
+        );
     }
 
     /// Sends SYNCs until every node has sent its boot-up or a heartbeat, for
@@ -854,6 +959,7 @@ impl Session {
                 self.stats.missed_samples += 1;
             }
         }
+        let foreign = std::mem::take(&mut self.foreign_new);
         if !matches!(
             self.state,
             SessionState::Ready | SessionState::Holding | SessionState::Running
@@ -883,10 +989,15 @@ impl Session {
                 _ => {}
             }
         }
+        if foreign && self.supervision.foreign_policy == ForeignPolicy::Stop {
+            lost.push("a foreign transmitter on the bus (policy stop)".to_owned());
+        }
         if !lost.is_empty() {
-            self.faults.extend(lost);
+            for text in &lost {
+                self.faults.record(text, t_s);
+            }
             self.faults
-                .push("every node sent to its safe state (NMT Stop)".to_owned());
+                .record("every node sent to its safe state (NMT Stop)", t_s);
             self.stop_all(SessionState::Faulted)?;
         }
         Ok(())

@@ -94,7 +94,7 @@ fn a_silent_node_is_lost_and_every_node_goes_safe() {
     }
     assert_eq!(s.state(), SessionState::Faulted);
     assert!(
-        s.faults().iter().any(|f| f.starts_with("node 2:")),
+        s.faults().iter().any(|f| f.fault.starts_with("node 2:")),
         "{:?}",
         s.faults()
     );
@@ -124,7 +124,7 @@ fn a_missing_heartbeat_is_noticed_within_three_periods() {
     assert!(
         s.faults()
             .iter()
-            .any(|f| f.starts_with("node 3: no heartbeat")),
+            .any(|f| f.fault.starts_with("node 3: no heartbeat")),
         "{:?}",
         s.faults()
     );
@@ -248,7 +248,7 @@ fn a_node_reflashed_to_an_older_protocol_mid_run_is_lost_and_its_samples_are_not
     assert!(
         s.faults()
             .iter()
-            .any(|f| f.starts_with("node 2: speaks protocol version")),
+            .any(|f| f.fault.starts_with("node 2: speaks protocol version")),
         "{:?}",
         s.faults()
     );
@@ -284,8 +284,190 @@ fn a_plant_files_bus_faults_act_in_a_run() {
     let r = run_builtin(&spec, |_| {}).unwrap();
     assert!(r.aborted.is_some(), "the silent node went unnoticed");
     assert!(
-        r.faults.iter().any(|f| f.contains("node 2")),
+        r.faults.iter().any(|f| f.fault.contains("node 2")),
         "{:?}",
         r.faults
     );
+}
+
+fn frame(raw: u16, data: &[u8]) -> socketcan::CanAnyFrame {
+    use socketcan::EmbeddedFrame as _;
+    let id = socketcan::StandardId::new(raw).unwrap();
+    socketcan::CanAnyFrame::Normal(socketcan::CanDataFrame::new(id, data).unwrap())
+}
+
+#[test]
+fn a_clean_run_sees_no_foreign_frames_on_the_host_or_the_nodes() {
+    let mut s = running_session(Supervision::default());
+    let r = hold_reference();
+    for _ in 0..500 {
+        s.cycle(Some(&r)).unwrap();
+    }
+    assert_eq!(s.stats().foreign_frames, 0);
+    assert!(s.foreign_by_id().is_empty());
+    let rig = s.link().rig().unwrap();
+    for n in rig.rig().nodes() {
+        assert_eq!(
+            n.foreign_frames(),
+            0,
+            "a node took its own frames for foreign"
+        );
+    }
+    assert!(s.faults().is_empty(), "{:?}", s.faults());
+}
+
+#[test]
+fn frames_on_the_hosts_identifiers_are_counted_per_identifier_and_the_run_goes_on_with_warn() {
+    let mut s = running_session(Supervision::default());
+    let r = hold_reference();
+    for _ in 0..10 {
+        s.cycle(Some(&r)).unwrap();
+    }
+    let bus = s.link().rig().unwrap().bus().clone();
+    // A spoofed SYNC (well formed), garbage on node 1's setpoint and an NMT
+    // command for a node that is not on the bus (one for every node would
+    // stop them), then a frame outside the protocol.
+    for k in 0..200 {
+        bus.inject(frame(0x080, &[7]));
+        if k % 100 == 0 {
+            bus.inject(frame(0x201, &[0; 8]));
+            bus.inject(frame(0x000, &[0x01, 0x09]));
+        }
+        bus.inject(frame(0x123, &[1, 2]));
+        s.cycle(Some(&r)).unwrap();
+    }
+    assert_eq!(s.state(), SessionState::Running, "{:?}", s.faults());
+    let by_id: Vec<(u16, u64)> = s.foreign_by_id().iter().map(|(k, v)| (*k, *v)).collect();
+    assert_eq!(by_id, [(0x000, 2), (0x080, 200), (0x201, 2)]);
+    assert_eq!(s.stats().foreign_frames, 204);
+    // Outside the protocol: rejected, not foreign.
+    assert_eq!(s.stats().rejected_frames, 200);
+    // Counted, not repeated: one entry per identifier.
+    let sync: Vec<_> = s
+        .faults()
+        .iter()
+        .filter(|f| f.fault.contains("SYNC (0x080)"))
+        .collect();
+    assert_eq!(sync.len(), 1, "{:?}", s.faults());
+    assert_eq!(sync[0].count, 200);
+    assert!(sync[0].first_s < sync[0].last_s);
+    let foreign = s
+        .faults()
+        .iter()
+        .filter(|f| f.fault.starts_with("another transmitter"))
+        .count();
+    assert_eq!(foreign, 3, "{:?}", s.faults());
+}
+
+#[test]
+fn a_foreign_transmitter_stops_every_node_with_policy_stop() {
+    let mut s = running_session(Supervision {
+        foreign_policy: pamrig::control::config::ForeignPolicy::Stop,
+        ..Supervision::default()
+    });
+    let r = hold_reference();
+    for _ in 0..10 {
+        s.cycle(Some(&r)).unwrap();
+    }
+    assert_eq!(s.state(), SessionState::Running);
+    let bus = s.link().rig().unwrap().bus().clone();
+    bus.inject(frame(0x202, &[0; 8]));
+    s.cycle(Some(&r)).unwrap();
+    assert_eq!(s.state(), SessionState::Faulted);
+    assert!(
+        s.faults()
+            .iter()
+            .any(|f| f.fault.contains("foreign transmitter")),
+        "{:?}",
+        s.faults()
+    );
+    assert_eq!(rig_states(&s), vec![NmtState::Stopped; 3]);
+}
+
+#[test]
+fn a_node_that_sees_its_identifiers_spoofed_says_so_by_emcy_and_stop_acts_on_it() {
+    for policy in [
+        pamrig::control::config::ForeignPolicy::Warn,
+        pamrig::control::config::ForeignPolicy::Stop,
+    ] {
+        let mut s = running_session(Supervision {
+            foreign_policy: policy,
+            ..Supervision::default()
+        });
+        let r = hold_reference();
+        for _ in 0..10 {
+            s.cycle(Some(&r)).unwrap();
+        }
+        let bus = s.link().rig().unwrap().bus().clone();
+        // Three frames with node 2's identity: its sample, heartbeat, EMCY.
+        bus.inject(frame(0x182, &[0; 8]));
+        bus.inject(frame(0x702, &[5, 2]));
+        bus.inject(frame(0x082, &[0; 8]));
+        for _ in 0..5 {
+            s.cycle(Some(&r)).unwrap();
+        }
+        let node2 = &s.link().rig().unwrap().rig().nodes()[1];
+        assert_eq!(node2.foreign_frames(), 3);
+        assert!(
+            s.faults()
+                .iter()
+                .any(|f| f.fault.starts_with("node 2: EMCY 0xFF30")),
+            "{policy:?}: {:?}",
+            s.faults()
+        );
+        assert!(s.nodes()[1].foreign_reported >= 1);
+        // The host's own identifiers were not used.
+        assert_eq!(s.stats().foreign_frames, 0);
+        let expected = match policy {
+            pamrig::control::config::ForeignPolicy::Warn => SessionState::Running,
+            pamrig::control::config::ForeignPolicy::Stop => SessionState::Faulted,
+        };
+        assert_eq!(s.state(), expected, "{policy:?}: {:?}", s.faults());
+    }
+}
+
+#[test]
+fn a_storm_of_random_frames_leaves_a_short_counted_fault_list() {
+    let mut plant = plant();
+    // 20 000 random frames (half of them on protocol identifiers) over the run.
+    for k in 0..40 {
+        plant
+            .faults
+            .push(pamrig_sim::faults::FaultSpec::RandomFrames {
+                at_s: 0.5 + 0.05 * f64::from(k),
+                count: 500,
+            });
+    }
+    let spec = RunSpec {
+        controller: ControllerKind::Diarc,
+        config: ControllerConfig::paper().unwrap(),
+        trajectory: Trajectory::paper_sine(),
+        duration_s: 3.0,
+        plant,
+        nominal: None,
+        sync_period_s: 0.002,
+        max_missed: 10,
+        trace_every: 0,
+        settle_s: 0.2,
+    };
+    let r = run_builtin(&spec, |_| {}).unwrap();
+    eprintln!(
+        "{} foreign frames, by id {:?}, {} distinct faults, max pressure {:.0} Pa",
+        r.foreign_frames,
+        r.foreign_by_id,
+        r.faults.len(),
+        r.max_pressure_pa
+    );
+    assert!(r.foreign_frames > 0, "the spoofing went unnoticed");
+    assert_eq!(r.foreign_frames, r.foreign_by_id.values().sum::<u64>());
+    let total: u64 = r.faults.iter().map(|f| f.count).sum();
+    assert!(total > r.faults.len() as u64, "nothing was counted twice");
+    assert!(
+        r.faults.len() <= pamrig::fault_log::FaultLog::MAX_DISTINCT + 1,
+        "{}",
+        r.faults.len()
+    );
+    let json = serde_json::to_string(&r.faults).unwrap();
+    assert!(json.len() < 20_000, "{} bytes of faults", json.len());
+    assert!(r.max_pressure_pa < 0.6e6, "{}", r.max_pressure_pa);
 }

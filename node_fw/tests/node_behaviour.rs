@@ -416,7 +416,12 @@ fn frames_on_its_own_identifiers_are_counted_reported_once_and_cleared_when_quie
     let own_emcy = Id::Standard(StandardId::new(0x080 + u16::from(ME)).unwrap());
     // Other nodes' identifiers are not this node's: not counted.
     for raw in [0x181, 0x183, 0x701, 0x083] {
-        node.on_frame(Id::Standard(StandardId::new(raw).unwrap()), false, &[0; 8], 500);
+        node.on_frame(
+            Id::Standard(StandardId::new(raw).unwrap()),
+            false,
+            &[0; 8],
+            500,
+        );
     }
     assert_eq!(node.foreign_frames(), 0);
     assert!(foreign_emcys(&drain(&mut node)).is_empty());
@@ -427,19 +432,38 @@ fn frames_on_its_own_identifiers_are_counted_reported_once_and_cleared_when_quie
     let sent = drain(&mut node);
     let emcy = foreign_emcys(&sent);
     assert_eq!(emcy.len(), 1, "{sent:?}");
-    assert_eq!(emcy[0].data[1..5], [0x82, 0x01, 1, 0], "identifier 0x182, count 1");
-    assert!(emcy[0].register.contains(pamrig_protocol::ErrorRegister::COMMUNICATION));
+    assert_eq!(
+        emcy[0].data[1..5],
+        [0x82, 0x01, 1, 0],
+        "identifier 0x182, count 1"
+    );
+    assert!(
+        emcy[0]
+            .register
+            .contains(pamrig_protocol::ErrorRegister::COMMUNICATION)
+    );
     node.on_frame(own_heartbeat, false, &[5], 2_000);
     node.on_frame(own_emcy, true, &[], 3_000);
     assert_eq!(node.foreign_frames(), 3);
-    assert!(foreign_emcys(&drain(&mut node)).is_empty(), "reported once while it lasts");
+    assert!(
+        foreign_emcys(&drain(&mut node)).is_empty(),
+        "reported once while it lasts"
+    );
     // A foreign frame is not acted on: no state change, no trip.
     assert_eq!(node.nmt_state(), NmtState::PreOperational);
     assert_eq!(node.tripped(), None);
 
     // Quiet for less than the hold time: still active; then cleared.
-    node.tick(3_000 + pamrig_node_fw::node::FOREIGN_QUIET_US - 1, Ok(2e5), Ok(0.06));
-    assert!(drain(&mut node).iter().all(|m| !matches!(m, Message::Emergency(..))));
+    node.tick(
+        3_000 + pamrig_node_fw::node::FOREIGN_QUIET_US - 1,
+        Ok(2e5),
+        Ok(0.06),
+    );
+    assert!(
+        drain(&mut node)
+            .iter()
+            .all(|m| !matches!(m, Message::Emergency(..)))
+    );
     let t = 3_000 + pamrig_node_fw::node::FOREIGN_QUIET_US;
     node.tick(t, Ok(2e5), Ok(0.06));
     let sent = drain(&mut node);

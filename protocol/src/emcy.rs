@@ -91,6 +91,25 @@ impl ErrorCode {
     /// many such frames the node has received (saturating).
     pub const FOREIGN_TRANSMITTER: ErrorCode = ErrorCode(0xFF30);
 
+    /// Whether this is one of the codes pamrig's nodes send (the constants
+    /// above). Another code on a pamrig node's EMCY identifier came from a
+    /// third-party device or another transmitter.
+    pub const fn is_pamrig_code(self) -> bool {
+        matches!(
+            self,
+            Self::NO_ERROR
+                | Self::SETPOINT_TIMEOUT
+                | Self::SETPOINT_LENGTH
+                | Self::SYNC_TIMEOUT
+                | Self::SETPOINT_STALE
+                | Self::SETPOINT_INVALID
+                | Self::OVERPRESSURE
+                | Self::PRESSURE_SENSOR_RANGE
+                | Self::LENGTH_SENSOR_RANGE
+                | Self::FOREIGN_TRANSMITTER
+        )
+    }
+
     /// A short description of the codes pamrig's nodes send, else of the
     /// CiA 301 error class of the high byte.
     pub const fn describe(self) -> &'static str {

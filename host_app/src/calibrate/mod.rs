@@ -263,7 +263,12 @@ pub fn calibrate_on(
                 return Err(CalibrateError::Fault {
                     state: cycle.state.name(),
                     at_s: plan_s,
-                    faults: session.faults().join("; "),
+                    faults: session
+                        .faults()
+                        .iter()
+                        .map(ToString::to_string)
+                        .collect::<Vec<_>>()
+                        .join("; "),
                 });
             }
             let (Some(out), [Some(a), Some(b), Some(c)]) = (cycle.control, cycle.samples) else {

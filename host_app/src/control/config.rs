@@ -42,6 +42,42 @@ pub struct ControllerConfig {
     pub allocation: Allocation,
     /// Posture estimation from the lengths.
     pub posture: PostureFilter,
+    /// What the session does about the bus (optional table).
+    #[serde(default)]
+    pub supervision: SupervisionConfig,
+}
+
+/// The session's supervision settings that live in the configuration file.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SupervisionConfig {
+    /// What a foreign transmitter on the bus leads to (optional key,
+    /// default `warn`).
+    #[serde(default)]
+    pub foreign_frames: ForeignPolicy,
+}
+
+/// What happens when another transmitter sends on an identifier the host or
+/// a node owns (a frame the host receives on NMT, SYNC or a setpoint, or a
+/// node's EMCY 0xFF30).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ForeignPolicy {
+    /// Count the frames and report them as faults; the run goes on.
+    #[default]
+    Warn,
+    /// Also send every node to its safe state (NMT Stop), as a lost node does.
+    Stop,
+}
+
+impl ForeignPolicy {
+    /// Lower-case name, as in the file: `warn`, `stop`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Warn => "warn",
+            Self::Stop => "stop",
+        }
+    }
 }
 
 /// Step 1 gains, (38)–(48).
@@ -361,5 +397,22 @@ mod tests {
         assert_eq!(measured.gains.friction_velocity, FrictionVelocity::Measured);
         let e = edited("\"desired\"", "\"sideways\"").unwrap_err();
         assert!(e.to_string().contains("sideways"), "{e}");
+    }
+
+    #[test]
+    fn the_foreign_frame_policy_is_warn_unless_asked_and_checked_by_name() {
+        let paper = ControllerConfig::paper().unwrap();
+        assert_eq!(paper.supervision.foreign_frames, ForeignPolicy::Warn);
+        let absent = edited("[supervision]\nforeign_frames = \"warn\"", "").unwrap();
+        assert_eq!(absent, paper);
+        let stop = edited("foreign_frames = \"warn\"", "foreign_frames = \"stop\"").unwrap();
+        assert_eq!(stop.supervision.foreign_frames, ForeignPolicy::Stop);
+        let e = edited("foreign_frames = \"warn\"", "foreign_frames = \"ignore\"").unwrap_err();
+        assert!(
+            e.to_string().contains("ignore") && e.to_string().contains("foreign_frames"),
+            "{e}"
+        );
+        let e = edited("foreign_frames = ", "foreign_fames = ").unwrap_err();
+        assert!(e.to_string().contains("foreign_fames"), "{e}");
     }
 }

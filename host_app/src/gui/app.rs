@@ -180,6 +180,23 @@ impl PamrigApp {
             } else {
                 missed
             });
+            if st.foreign_frames > 0 {
+                ui.separator();
+                let per_id: Vec<String> = s
+                    .foreign_by_id
+                    .iter()
+                    .map(|(name, n)| format!("{name} {n}"))
+                    .collect();
+                ui.label(
+                    RichText::new(format!("foreign frames {}", st.foreign_frames))
+                        .color(Color32::from_rgb(230, 60, 60))
+                        .strong(),
+                )
+                .on_hover_text(format!(
+                    "frames from another transmitter on the host's identifiers: {}",
+                    per_id.join(", ")
+                ));
+            }
             if s.rows_dropped > 0 {
                 ui.separator();
                 ui.label(format!("rows not drawn {}", s.rows_dropped));
@@ -572,8 +589,16 @@ impl eframe::App for PamrigApp {
                             if self.snapshot.faults.is_empty() {
                                 ui.label("none");
                             }
-                            for f in self.snapshot.faults.iter().rev().take(12) {
-                                ui.label(RichText::new(f).small());
+                            for f in self.snapshot.faults.iter().take(12) {
+                                let text = if f.count > 1 {
+                                    format!(
+                                        "{} ×{}, {:.1}–{:.1} s",
+                                        f.fault, f.count, f.first_s, f.last_s
+                                    )
+                                } else {
+                                    f.fault.clone()
+                                };
+                                ui.label(RichText::new(text).small());
                             }
                         });
                 });

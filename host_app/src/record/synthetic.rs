@@ -165,6 +165,8 @@ impl SyntheticRig {
                     rejected_frames: 0,
                     missed_samples: 0,
                     error_frames: 0,
+                    foreign_frames: 0,
+                    foreign_by_id: Default::default(),
                 },
             );
         }

@@ -138,6 +138,8 @@ fn every_topic_round_trips_through_a_file() {
         rejected_frames: 1,
         missed_samples: 2,
         error_frames: 3,
+        foreign_frames: 5,
+        foreign_by_id: [("SYNC".to_owned(), 4), ("SETPOINT_2".to_owned(), 1)].into(),
     };
     h.posture(2_000, posture.clone());
     h.nodes(2_001, nodes.clone());

@@ -147,6 +147,12 @@ impl Topic {
                     "rejected_frames": uint("received frames that did not decode"),
                     "missed_samples": uint("samples missing at their cycle"),
                     "error_frames": uint("error frames received"),
+                    "foreign_frames": uint("frames received on the host's own identifiers (NMT, SYNC, SETPOINT_n): another transmitter's"),
+                    "foreign_by_id": {
+                        "type": "object",
+                        "additionalProperties": uint("frames"),
+                        "description": "foreign_frames per identifier, by DBC name",
+                    },
                 }),
             ),
             Topic::Recorder => {
@@ -614,6 +620,13 @@ pub struct BusStatus {
     pub missed_samples: u64,
     /// Error frames received.
     pub error_frames: u64,
+    /// Frames received on the host's own identifiers (NMT, SYNC,
+    /// SETPOINT_n): another transmitter's (0 in older recordings).
+    #[serde(default)]
+    pub foreign_frames: u64,
+    /// The same per identifier, by DBC name ("SYNC", "SETPOINT_2").
+    #[serde(default)]
+    pub foreign_by_id: std::collections::BTreeMap<String, u64>,
 }
 
 /// A count per topic.
