@@ -117,7 +117,7 @@ mod tests {
                 1.0 + f64::from(k) * 0.002,
             );
         }
-        let e = log.entries();
+        let e = log.entries().to_vec();
         assert_eq!(e.len(), 2);
         assert_eq!(e[0].fault, "node 1: EMCY 0xFF02 stale setpoint");
         assert_eq!(e[0].count, 5001);
@@ -127,11 +127,7 @@ mod tests {
         assert_eq!(log.latest_first()[0].fault, e[0].fault);
         log.record("node 2: EMCY", 11.0);
         log.record("every node sent to its safe state", 11.0);
-        let latest: Vec<&str> = log
-            .latest_first()
-            .iter()
-            .map(|f| f.fault.as_str())
-            .collect();
+        let latest: Vec<String> = log.latest_first().into_iter().map(|f| f.fault).collect();
         assert_eq!(
             latest,
             [

@@ -64,3 +64,66 @@ fn the_report_of_a_recorded_run_prints_the_runs_indexes() {
     assert!(reported["truncated"].is_null());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn run_json_counts_foreign_frames_and_faults_and_stop_ends_the_run() {
+    let dir = std::env::temp_dir().join(format!("pamrig-foreign-run-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut plant = pamrig_sim::PlantFile::default_plant().unwrap();
+    plant
+        .faults
+        .push(pamrig_sim::faults::FaultSpec::RandomFrames {
+            at_s: 0.4,
+            count: 3000,
+        });
+    let plant_path = dir.join("storm.toml");
+    std::fs::write(&plant_path, toml::to_string(&plant).unwrap()).unwrap();
+    let plant_s = plant_path.to_str().unwrap();
+    let args = [
+        "run",
+        "--duration-s",
+        "1",
+        "--settle-s",
+        "0.2",
+        "--json",
+        "--plant",
+        plant_s,
+    ];
+    let warn = pamrig(&args);
+    let v: serde_json::Value = serde_json::from_slice(&warn.stdout).unwrap();
+    let foreign = v["foreign_frames"].as_u64().unwrap();
+    assert!(foreign > 0, "{v}");
+    let by_id: u64 = v["foreign_by_id"]
+        .as_object()
+        .unwrap()
+        .values()
+        .map(|n| n.as_u64().unwrap())
+        .sum();
+    assert_eq!(by_id, foreign, "{v}");
+    let faults = v["faults"].as_array().unwrap();
+    assert!(!faults.is_empty(), "{v}");
+    for f in faults {
+        let mut keys: Vec<&str> = f.as_object().unwrap().keys().map(String::as_str).collect();
+        keys.sort_unstable();
+        assert_eq!(keys, ["count", "fault", "first_s", "last_s"], "{f}");
+        assert!(f["first_s"].as_f64().unwrap() <= f["last_s"].as_f64().unwrap());
+    }
+
+    let mut stop_args = args.to_vec();
+    stop_args.extend(["--foreign-frames", "stop"]);
+    let stop = Command::new(env!("CARGO_BIN_EXE_pamrig"))
+        .args(&stop_args)
+        .output()
+        .unwrap();
+    assert_eq!(stop.status.code(), Some(1));
+    let v: serde_json::Value = serde_json::from_slice(&stop.stdout).unwrap();
+    assert!(
+        v["faults"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|f| f["fault"].as_str().unwrap().contains("foreign transmitter")),
+        "{v}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

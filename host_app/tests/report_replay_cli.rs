@@ -297,3 +297,74 @@ fn replay_to_an_interface_that_cannot_be_opened_says_why() {
     assert_eq!(code, 1, "{err}");
     assert!(err.contains("--speed must be a positive number"), "{err}");
 }
+
+#[test]
+fn report_counts_the_nodes_faults_and_shows_the_foreign_frames() {
+    let dir = TempDir::new("faults");
+    let path = dir.0.join("run.mcap");
+    let recorder = Recorder::create(&path, &run_metadata("")).unwrap();
+    let h = recorder.handle();
+    for c in 0..300u64 {
+        let t_s = c as f64 * 0.002;
+        let mut nodes = [node(1, 0.0), node(2, 0.0), node(3, 0.0)];
+        if (100..200).contains(&c) {
+            nodes[1].faults = vec!["stale setpoint".to_owned(), "in error (EMCY)".to_owned()];
+        }
+        let posture = Posture {
+            cycle: c,
+            t_s,
+            counted: true,
+            theta_rad: [0.0; 2],
+            theta_d_rad: [0.0; 2],
+            e_rad: [0.0; 2],
+            z2: [0.0; 2],
+        };
+        h.posture(c * 2_000_000, posture);
+        h.nodes(
+            c * 2_000_000,
+            Nodes {
+                cycle: c,
+                t_s,
+                nodes,
+            },
+        );
+    }
+    h.bus(
+        600_000_000,
+        pamrig::record::BusStatus {
+            t_s: 0.6,
+            load_pct: 40.0,
+            frames_rx: 1000,
+            frames_tx: 1000,
+            rejected_frames: 0,
+            missed_samples: 0,
+            error_frames: 0,
+            foreign_frames: 12,
+            foreign_by_id: [("SYNC".to_owned(), 12)].into(),
+        },
+    );
+    recorder.finish().unwrap();
+    let (out, err, code) = pamrig(&["report", path.to_str().unwrap(), "--json", "--no-figures"]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(
+        v["faults"],
+        serde_json::json!([
+            {"fault": "node 2: stale setpoint", "count": 100, "first_s": 0.2, "last_s": 0.398},
+            {"fault": "node 2: in error (EMCY)", "count": 100, "first_s": 0.2, "last_s": 0.398},
+        ]),
+        "{out}"
+    );
+    assert_eq!(v["foreign_frames"], 12, "{out}");
+    assert_eq!(v["foreign_by_id"]["SYNC"], 12, "{out}");
+    let (text, err, code) = pamrig(&["report", path.to_str().unwrap(), "--no-figures"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        text.contains("fault: node 2: stale setpoint in 100 cycles, 0.200–0.398 s"),
+        "{text}"
+    );
+    assert!(
+        text.contains("12 foreign frames on the host's identifiers: SYNC 12"),
+        "{text}"
+    );
+}

@@ -478,3 +478,38 @@ fn frames_on_its_own_identifiers_are_counted_reported_once_and_cleared_when_quie
     assert_eq!(emcy.len(), 1);
     assert_eq!(emcy[0].data[3..5], [4, 0]);
 }
+
+#[test]
+fn any_setpoint_the_node_takes_is_clamped_to_its_configured_pressure_limit() {
+    // Whoever sent it (the host, or a transmitter that guessed the SYNC
+    // counter): the loop never follows a p_d above the node's own limit.
+    let mut config = NodeConfig::new(me());
+    config.limits.max_pressure_pa_gauge = 300_000.0;
+    let mut node = operational(config);
+    let mut sync = SyncCounter::FIRST;
+    let mut t = 1_000u64;
+    let mut highest: f32 = 0.0;
+    for _ in 0..100 {
+        deliver(&mut node, Message::Sync(sync), t);
+        let sp = NodeSetpoint {
+            p_d_pa: 600_000.0,
+            p_dot_dc_pa_s: 3.0e6,
+            coupling_m3_s: 0.0,
+            sync,
+            mode: SetpointMode::Control,
+        };
+        deliver(&mut node, Message::Setpoint(me(), sp), t + 300);
+        for _ in 0..2 {
+            node.tick(t, Ok(2e5), Ok(0.06));
+            highest = highest.max(node.p_d_pa());
+            t += 1_000;
+        }
+        sync = sync.next();
+        drain(&mut node);
+    }
+    assert!(highest > 0.0, "the loop never ran");
+    assert!(
+        highest <= 300_000.0,
+        "p_d {highest} Pa above the 300 kPa limit"
+    );
+}

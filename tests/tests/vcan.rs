@@ -351,8 +351,33 @@ fn a_storm_of_random_frames_is_survived() {
         "the sim died in the storm"
     );
     let stormy = json(&out);
+    eprintln!("calm: {calm}\nstorm: {stormy}");
     assert!(out.status.success() || !stormy["faults"].as_array().unwrap().is_empty());
     errors_at_most(&stormy, "in the storm", 2.0, &calm, "without");
+    // The storm sends on the host's identifiers: detected and counted.
+    assert_eq!(calm["foreign_frames"].as_u64(), Some(0), "{calm}");
+    let foreign = stormy["foreign_frames"].as_u64().unwrap();
+    assert!(foreign > 0, "the spoofing went unnoticed: {stormy}");
+    let by_id: u64 = stormy["foreign_by_id"]
+        .as_object()
+        .unwrap()
+        .values()
+        .map(|v| v.as_u64().unwrap())
+        .sum();
+    assert_eq!(by_id, foreign, "{stormy}");
+    // Faults are counted, not repeated: the output stays small.
+    let faults = stormy["faults"].as_array().unwrap();
+    assert!(
+        faults
+            .iter()
+            .all(|f| f["count"].as_u64().is_some_and(|c| c >= 1)),
+        "{stormy}"
+    );
+    let bytes = String::from_utf8_lossy(&out.stdout).len();
+    assert!(bytes < 20_000, "{bytes} bytes of JSON");
+    // The nodes' own limit holds whatever setpoints they took.
+    let p_max = stormy["max_pressure_pa"].as_f64().unwrap();
+    assert!(p_max < 600e3, "{p_max} Pa");
 }
 
 #[test]
