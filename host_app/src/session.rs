@@ -1003,3 +1003,19 @@ impl Session {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn identifiers_are_named_as_in_the_dbc_and_others_in_hex() {
+        assert_eq!(id_name(0x000), "NMT");
+        assert_eq!(id_name(0x080), "SYNC");
+        assert_eq!(id_name(0x202), "SETPOINT_2");
+        assert_eq!(id_name(0x710), "HEARTBEAT_16");
+        assert_eq!(id_name(0x123), "0x123");
+        assert_eq!(id_name(0x7FF), "0x7FF");
+        assert_eq!(id_name(0xFFFF), "0xFFFF");
+    }
+}

@@ -224,3 +224,27 @@ fn the_beta_plots_show_each_estimate_against_its_bounds() {
     rig.ui
         .snapshot_options("gui_beta_plots", &snapshot_options());
 }
+
+#[test]
+fn foreign_frames_show_in_the_connection_bar_and_recurring_faults_once_with_a_count() {
+    let mut rig = Rig::new();
+    rig.click("Start");
+    rig.run_s(0.5);
+    assert!(rig.ui.query_by_label_contains("foreign frames").is_none());
+    {
+        use socketcan::EmbeddedFrame as _;
+        let bus = rig.live.session().link().rig().unwrap().bus();
+        let sync = socketcan::StandardId::new(0x080).unwrap();
+        for _ in 0..5 {
+            bus.inject(socketcan::CanAnyFrame::Normal(
+                socketcan::CanDataFrame::new(sync, &[9]).unwrap(),
+            ));
+        }
+    }
+    rig.run_s(0.1);
+    rig.ui.get_by_label("foreign frames 5");
+    rig.ui.get_by_label_contains(
+        "another transmitter sends SYNC (0x080), an identifier of the host ×5",
+    );
+    assert_eq!(rig.ui.state().snapshot().state, SessionState::Running);
+}
