@@ -471,3 +471,68 @@ fn a_storm_of_random_frames_leaves_a_short_counted_fault_list() {
     assert!(json.len() < 20_000, "{} bytes of faults", json.len());
     assert!(r.max_pressure_pa < 0.6e6, "{}", r.max_pressure_pa);
 }
+
+/// Runs `cycles` cycles holding; with `spoof`, a 600 kPa setpoint for every
+/// node with the SYNC counter of the last cycle (a spoofer that reads the
+/// bus) goes before each. Returns the highest truth chamber pressure, Pa gauge.
+fn spoof_following_the_sync(s: &mut Session, cycles: u32, spoof: bool) -> f64 {
+    let r = hold_reference();
+    let mut last = s.cycle(Some(&r)).unwrap().sync;
+    let mut highest: f64 = 0.0;
+    for _ in 0..cycles {
+        let bus = s.link().rig().unwrap().bus().clone();
+        for node in (1..=3).filter(|_| spoof) {
+            let m = pamrig_protocol::Message::Setpoint(
+                pamrig_protocol::NodeId::new(node).unwrap(),
+                pamrig_protocol::NodeSetpoint {
+                    p_d_pa: 600_000.0,
+                    p_dot_dc_pa_s: 0.0,
+                    coupling_m3_s: 0.0,
+                    sync: last,
+                    mode: pamrig_protocol::SetpointMode::Control,
+                },
+            );
+            bus.inject(socketcan::CanAnyFrame::from(
+                m.encode::<socketcan::CanFrame>().unwrap().frame,
+            ));
+        }
+        last = s.cycle(Some(&r)).unwrap().sync;
+        let plant = s.link().rig().unwrap().rig().plant();
+        let atm = plant.air().atmosphere_pa;
+        for p in plant.state().pressure_pa.iter() {
+            highest = highest.max(p - atm);
+        }
+    }
+    highest
+}
+
+#[test]
+fn a_spoofer_that_follows_the_sync_counter_is_bounded_by_the_nodes_limit_and_stopped_by_stop() {
+    let mut warn = running_session(Supervision::default());
+    let calm = spoof_following_the_sync(&mut running_session(Supervision::default()), 1500, false);
+    let highest = spoof_following_the_sync(&mut warn, 1500, true);
+    eprintln!(
+        "3 s of spoofed 600 kPa setpoints: highest chamber pressure {highest:.0} Pa gauge \
+         (calm {calm:.0} Pa), {} foreign frames, state {:?}",
+        warn.stats().foreign_frames,
+        warn.state()
+    );
+    // With warn the spoofed setpoints are taken (detection is not
+    // prevention) but the nodes' clamp and the supply bound them.
+    assert_eq!(warn.stats().foreign_frames, 4500);
+    assert!(
+        highest > calm + 100e3,
+        "the spoofed setpoints had no effect: {highest}"
+    );
+    assert!(highest < 0.6e6, "{highest} Pa");
+
+    let mut stop = running_session(Supervision {
+        foreign_policy: pamrig::control::config::ForeignPolicy::Stop,
+        ..Supervision::default()
+    });
+    let highest = spoof_following_the_sync(&mut stop, 1500, true);
+    assert_eq!(stop.state(), SessionState::Faulted);
+    assert_eq!(rig_states(&stop), vec![NmtState::Stopped; 3]);
+    eprintln!("with stop: highest chamber pressure {highest:.0} Pa gauge");
+    assert!(highest < calm + 20e3, "{highest} Pa against {calm} Pa calm");
+}
