@@ -85,6 +85,30 @@ impl ErrorCode {
     pub const PRESSURE_SENSOR_RANGE: ErrorCode = ErrorCode(0xFF20);
     /// The length transducer read outside its range.
     pub const LENGTH_SENSOR_RANGE: ErrorCode = ErrorCode(0xFF21);
+    /// A frame arrived on one of the node's own identifiers (its EMCY,
+    /// sample or heartbeat): another transmitter sends with the node's
+    /// identity. Node data bytes 1–2 hold that identifier, bytes 3–4 how
+    /// many such frames the node has received (saturating).
+    pub const FOREIGN_TRANSMITTER: ErrorCode = ErrorCode(0xFF30);
+
+    /// Whether this is one of the codes pamrig's nodes send (the constants
+    /// above). Another code on a pamrig node's EMCY identifier came from a
+    /// third-party device or another transmitter.
+    pub const fn is_pamrig_code(self) -> bool {
+        matches!(
+            self,
+            Self::NO_ERROR
+                | Self::SETPOINT_TIMEOUT
+                | Self::SETPOINT_LENGTH
+                | Self::SYNC_TIMEOUT
+                | Self::SETPOINT_STALE
+                | Self::SETPOINT_INVALID
+                | Self::OVERPRESSURE
+                | Self::PRESSURE_SENSOR_RANGE
+                | Self::LENGTH_SENSOR_RANGE
+                | Self::FOREIGN_TRANSMITTER
+        )
+    }
 
     /// A short description of the codes pamrig's nodes send, else of the
     /// CiA 301 error class of the high byte.
@@ -99,6 +123,7 @@ impl ErrorCode {
             Self::OVERPRESSURE => "overpressure: exhaust forced open",
             Self::PRESSURE_SENSOR_RANGE => "pressure sensor out of range",
             Self::LENGTH_SENSOR_RANGE => "length sensor out of range",
+            Self::FOREIGN_TRANSMITTER => "another transmitter sends on this node's identifiers",
             ErrorCode(code) => match code >> 12 {
                 0x1 => "generic error",
                 0x2 => "current",
