@@ -228,7 +228,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
 fn run_experiment(args: RunArgs, mut out: impl Write) -> anyhow::Result<()> {
     use pamrig::control::config::{ControllerConfig, ControllerKind};
     use pamrig::control::trajectory::Trajectory;
-    use pamrig::record::Recorder;
+    use pamrig::record::{RecordMode, RecordOptions, Recorder};
     use pamrig::runner::{RunSpec, metadata, run_on};
     use pamrig::session::BuiltinRig;
     use pamrig::session::{CanLink, Pacing};
@@ -340,10 +340,21 @@ fn run_experiment(args: RunArgs, mut out: impl Write) -> anyhow::Result<()> {
         .plant
         .as_ref()
         .map_or_else(|| "default".to_owned(), |p| p.display().to_string());
+    // In lockstep (the built-in rig, or `--can` without `--realtime`) simulated time
+    // waits for the recorder, so nothing is dropped; in real time a full queue drops.
+    let mode = if args.can.is_some() && args.realtime {
+        RecordMode::Realtime
+    } else {
+        RecordMode::Lossless
+    };
     let recorder = match &args.log {
         Some(path) => Some(
-            Recorder::create(path, &metadata(&spec, &plant_name))
-                .with_context(|| format!("--log {}", path.display()))?,
+            Recorder::create_with(
+                path,
+                &metadata(&spec, &plant_name),
+                &RecordOptions::with_mode(mode),
+            )
+            .with_context(|| format!("--log {}", path.display()))?,
         ),
         None => None,
     };

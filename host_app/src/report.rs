@@ -13,7 +13,8 @@ use std::path::{Path, PathBuf};
 use crate::control::indexes::{IndexAccumulator, Indexes};
 use crate::record::read::{Entry, ReadError, RecordingReader};
 use crate::record::{
-    Estimates, Nodes, Posture, RECORDER_METADATA, RUN_METADATA, RecorderStatus, Topic, TopicCounts,
+    Estimates, Nodes, Posture, RECORDER_METADATA, RECORDER_MODE_KEY, RUN_METADATA, RecorderStatus,
+    Topic, TopicCounts,
 };
 
 /// `pamrig report` options.
@@ -248,6 +249,7 @@ pub fn run(args: &ReportArgs, mut out: impl Write) -> Result<(), ReportError> {
             "counted_without_nodes": ix.counted_without_nodes,
             "messages": rec.messages,
             "dropped": dropped,
+            "recorder_mode": rec.run.get(RECORDER_MODE_KEY),
             "truncated": rec.truncation,
             "figures": figures,
         });

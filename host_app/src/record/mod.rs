@@ -2,12 +2,16 @@
 //!
 //! [`Recorder::create`] opens the file, writes the run's metadata and starts a
 //! writer thread behind a bounded queue. [`RecordHandle`]s, cheap to clone and
-//! to send, put frames and messages on the queue without ever blocking: when
-//! the queue is full the item is dropped and counted per topic, and the counts
-//! go into the file (`/recorder` about once a second, and the `"recorder"`
-//! metadata record at the end). The writer closes its chunk at least once a
-//! second, so a process killed outright leaves a file that is readable up to
-//! about the last second (see [`read::RecordingReader`]).
+//! to send, put frames and messages on the queue. What happens when the queue
+//! is full is the [`RecordMode`]: in real time ([`RecordMode::Realtime`]) the
+//! item is dropped and counted per topic, so the control loop never waits; in
+//! lockstep ([`RecordMode::Lossless`]) the handle waits for room, so nothing is
+//! lost and simulated time waits for the disk. The counts go into the file
+//! (`/recorder` about once a second, and the `"recorder"` metadata record at
+//! the end), and the mode into the run's metadata ([`RECORDER_MODE_KEY`]). The
+//! writer closes its chunk at least once a second, so a process killed
+//! outright leaves a file that is readable up to about the last second (see
+//! [`read::RecordingReader`]).
 //!
 //! Each CAN frame is recorded once, in the direction the host saw it: `Tx`
 //! when the host sent it, `Rx` when it received it. The host does not receive
@@ -40,13 +44,65 @@ pub const RUN_METADATA: &str = "run";
 /// Name of the metadata record with the recorder's final counts.
 pub const RECORDER_METADATA: &str = "recorder";
 
-/// How the recorder queues and writes; [`RecordOptions::default`] is what a run uses.
+/// How long a [`RecordMode::Lossless`] handle sleeps before it tries a full queue again.
+const LOSSLESS_RETRY: Duration = Duration::from_micros(200);
+
+/// Key of the run metadata that says the [`RecordMode`] (`lossless` or `realtime`).
+pub const RECORDER_MODE_KEY: &str = "recorder_mode";
+
+/// What a [`RecordHandle`] does when the queue is full.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum RecordMode {
+    /// Drop the item and count it: the caller never waits. For a real-time loop.
+    #[default]
+    Realtime,
+    /// Wait for room: nothing is dropped and the caller goes as fast as the
+    /// writer. For a lockstep run, where simulated time can wait.
+    Lossless,
+}
+
+impl RecordMode {
+    /// The mode's name in the run metadata.
+    pub fn name(self) -> &'static str {
+        match self {
+            RecordMode::Realtime => "realtime",
+            RecordMode::Lossless => "lossless",
+        }
+    }
+
+    /// The mode of a name written by [`RecordMode::name`].
+    pub fn from_name(name: &str) -> Option<Self> {
+        [RecordMode::Realtime, RecordMode::Lossless]
+            .into_iter()
+            .find(|m| m.name() == name)
+    }
+}
+
+/// How the recorder compresses its chunks (MCAP's `zstd` or none: both are read by
+/// Foxglove and by Python's `mcap`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ChunkCompression {
+    /// Uncompressed: about three times the size, and half the writer's time.
+    None,
+    /// zstd at `level` (1 fastest, 3 zstd's default, up to 19).
+    Zstd {
+        /// The zstd level.
+        level: u32,
+    },
+}
+
+/// How the recorder queues and writes; [`RecordOptions::default`] is what a
+/// real-time loop uses, [`RecordOptions::with_mode`] `(Lossless)` what a lockstep run uses.
 #[derive(Clone, Debug)]
 pub struct RecordOptions {
+    /// Drop or wait when the queue is full.
+    pub mode: RecordMode,
     /// Items the queue holds before it drops.
     pub queue_capacity: usize,
     /// Uncompressed size at which a chunk is closed, bytes.
     pub chunk_size_bytes: u64,
+    /// How chunks are compressed.
+    pub compression: ChunkCompression,
     /// Longest time a chunk stays open, and period of `/recorder`.
     pub flush_period: Duration,
 }
@@ -54,10 +110,22 @@ pub struct RecordOptions {
 impl Default for RecordOptions {
     fn default() -> Self {
         Self {
+            mode: RecordMode::Realtime,
             // About 18 s of the rig's 3 500 frames/s; an item is about 100 bytes.
             queue_capacity: 65_536,
             chunk_size_bytes: 64 * 1024,
+            compression: ChunkCompression::Zstd { level: 3 },
             flush_period: Duration::from_secs(1),
+        }
+    }
+}
+
+impl RecordOptions {
+    /// The default options in `mode`.
+    pub fn with_mode(mode: RecordMode) -> Self {
+        Self {
+            mode,
+            ..Self::default()
         }
     }
 }
@@ -98,6 +166,8 @@ pub struct RecordStats {
     pub messages: TopicCounts,
     /// Messages dropped per topic because the queue was full (or the writer had stopped).
     pub dropped: TopicCounts,
+    /// Whether the queue dropped or waited when full.
+    pub mode: RecordMode,
 }
 
 /// One item on the queue.
@@ -128,18 +198,22 @@ impl Dropped {
     }
 }
 
-/// Puts frames and messages on a [`Recorder`]'s queue. Cheap to clone; never blocks.
+/// Puts frames and messages on a [`Recorder`]'s queue. Cheap to clone. In
+/// [`RecordMode::Realtime`] it never blocks; in [`RecordMode::Lossless`] it waits
+/// while the queue is full.
 ///
 /// Calls after [`Recorder::finish`] are counted as dropped and go nowhere.
 #[derive(Clone)]
 pub struct RecordHandle {
     tx: SyncSender<Item>,
     dropped: Arc<Dropped>,
+    mode: RecordMode,
 }
 
 impl std::fmt::Debug for RecordHandle {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("RecordHandle")
+            .field("mode", &self.mode)
             .field("dropped", &self.dropped.snapshot())
             .finish()
     }
@@ -147,9 +221,30 @@ impl std::fmt::Debug for RecordHandle {
 
 impl RecordHandle {
     fn put(&self, topic: Topic, item: Item) {
-        if let Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) = self.tx.try_send(item) {
-            self.dropped.add(topic);
+        let mut item = item;
+        loop {
+            match self.tx.try_send(item) {
+                Ok(()) => return,
+                Err(TrySendError::Full(back)) if self.mode == RecordMode::Lossless => {
+                    // Wait for the writer by sleeping rather than in the queue's `send`:
+                    // there a full queue wakes the handle for every item taken, a system
+                    // call per message on the writer's side. Asleep, the handle lets the
+                    // writer take hundreds of items undisturbed.
+                    item = back;
+                    std::thread::sleep(LOSSLESS_RETRY);
+                }
+                // Real time, or the writer has stopped (finished, or on an error).
+                Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) => {
+                    self.dropped.add(topic);
+                    return;
+                }
+            }
         }
+    }
+
+    /// Whether this handle drops or waits when the queue is full.
+    pub fn mode(&self) -> RecordMode {
+        self.mode
     }
 
     /// Records a CAN frame on `/can/raw`, as the host saw it on interface `iface`
@@ -205,7 +300,8 @@ impl std::fmt::Debug for Recorder {
 
 impl Recorder {
     /// Creates the file at `path`, writes `metadata` as the metadata record
-    /// [`RUN_METADATA`] and starts the writer thread, with [`RecordOptions::default`].
+    /// [`RUN_METADATA`] and starts the writer thread, with [`RecordOptions::default`]
+    /// (real time: a full queue drops).
     pub fn create(
         path: &Path,
         metadata: &BTreeMap<String, String>,
@@ -213,7 +309,8 @@ impl Recorder {
         Self::create_with(path, metadata, &RecordOptions::default())
     }
 
-    /// [`create`](Self::create) with other options.
+    /// [`create`](Self::create) with other options. The run metadata also gets
+    /// [`RECORDER_MODE_KEY`], the options' mode.
     pub fn create_with(
         path: &Path,
         metadata: &BTreeMap<String, String>,
@@ -223,7 +320,9 @@ impl Recorder {
             path: path.to_owned(),
             source,
         })?;
-        let mut out = McapOut::new(file, path, options, metadata)?;
+        let mut metadata = metadata.clone();
+        metadata.insert(RECORDER_MODE_KEY.to_owned(), options.mode.name().to_owned());
+        let mut out = McapOut::new(file, path, options, &metadata)?;
         let (tx, rx) = mpsc::sync_channel(options.queue_capacity.max(1));
         let dropped = Arc::new(Dropped::default());
         let thread_dropped = Arc::clone(&dropped);
@@ -233,7 +332,11 @@ impl Recorder {
             .spawn(move || out.run(&rx, &thread_dropped, flush_period))
             .map_err(RecordError::Thread)?;
         Ok(Recorder {
-            handle: RecordHandle { tx, dropped },
+            handle: RecordHandle {
+                tx,
+                dropped,
+                mode: options.mode,
+            },
             thread: Some(thread),
             path: path.to_owned(),
         })
@@ -278,6 +381,7 @@ struct McapOut {
     written: TopicCounts,
     last_log_time_ns: u64,
     buf: Vec<u8>,
+    mode: RecordMode,
 }
 
 impl McapOut {
@@ -294,7 +398,15 @@ impl McapOut {
         let mut writer = mcap::WriteOptions::new()
             .profile("")
             .library(format!("pamrig {}", env!("CARGO_PKG_VERSION")))
-            .compression(Some(mcap::Compression::Zstd))
+            .compression(match options.compression {
+                ChunkCompression::None => None,
+                ChunkCompression::Zstd { .. } => Some(mcap::Compression::Zstd),
+            })
+            .compression_level(match options.compression {
+                ChunkCompression::Zstd { level } => level,
+                // The library's default.
+                ChunkCompression::None => 0,
+            })
             .chunk_size(Some(options.chunk_size_bytes))
             .compression_threads(0)
             .create(BufWriter::with_capacity(64 * 1024, file))
@@ -333,6 +445,7 @@ impl McapOut {
             written: TopicCounts::default(),
             last_log_time_ns: 0,
             buf: Vec::with_capacity(4096),
+            mode: options.mode,
         })
     }
 
@@ -392,6 +505,7 @@ impl McapOut {
             frames_written: self.written.can_raw,
             messages: self.written,
             dropped: dropped.snapshot(),
+            mode: self.mode,
         };
         let mut counts = BTreeMap::new();
         for topic in Topic::ALL {

@@ -189,9 +189,12 @@ fn every_topic_round_trips_through_a_file() {
     assert!(entries.contains(&Entry::Estimates(2_002, estimates)));
     assert!(entries.contains(&Entry::Estimates(2_003, no_beta_p)));
     assert!(entries.contains(&Entry::Bus(2_004, bus)));
+    // The run's metadata, and the recorder's mode with it.
+    let mut metadata = run_metadata();
+    metadata.insert(RECORDER_MODE_KEY.to_owned(), "realtime".to_owned());
     assert!(entries.contains(&Entry::Metadata {
         name: RUN_METADATA.to_owned(),
-        metadata: run_metadata()
+        metadata,
     }));
     let Some(Entry::Metadata { metadata, .. }) = entries
         .iter()
@@ -210,7 +213,7 @@ fn every_topic_round_trips_through_a_file() {
 }
 
 #[test]
-fn a_full_queue_drops_and_counts_what_it_drops_and_the_file_says_so() {
+fn a_full_queue_in_realtime_mode_drops_and_counts_what_it_drops_and_the_file_says_so() {
     let file = TempFile::new("drops");
     let options = RecordOptions {
         queue_capacity: 4,
@@ -238,6 +241,116 @@ fn a_full_queue_drops_and_counts_what_it_drops_and_the_file_says_so() {
         _ => None,
     });
     assert_eq!(dropped_in_file, Some(stats.dropped.can_raw.to_string()));
+}
+
+/// The `"run"` metadata record of a file.
+fn run_record(path: &Path) -> BTreeMap<String, String> {
+    let (entries, _) = read_all(path);
+    entries
+        .into_iter()
+        .find_map(|e| match e {
+            Entry::Metadata { name, metadata } if name == RUN_METADATA => Some(metadata),
+            _ => None,
+        })
+        .unwrap()
+}
+
+#[test]
+fn a_full_queue_in_lossless_mode_waits_for_the_writer_and_drops_nothing() {
+    let file = TempFile::new("lossless");
+    // The same tiny queue that drops in real time (the test above).
+    let options = RecordOptions {
+        queue_capacity: 4,
+        ..RecordOptions::with_mode(RecordMode::Lossless)
+    };
+    let recorder = Recorder::create_with(&file.0, &run_metadata(), &options).unwrap();
+    let h = recorder.handle();
+    assert_eq!(h.mode(), RecordMode::Lossless);
+    let frame = CanAnyFrame::Normal(CanDataFrame::new(StandardId::ZERO, &[1]).unwrap());
+    for i in 0..20_000 {
+        h.frame(i, Direction::Rx, "vcan0", &frame);
+    }
+    let stats = recorder.finish().unwrap();
+    assert_eq!(stats.mode, RecordMode::Lossless);
+    assert_eq!(stats.dropped, TopicCounts::default(), "{stats:?}");
+    assert_eq!(stats.frames_written, 20_000);
+    let (entries, _) = read_all(&file.0);
+    let frames = entries
+        .iter()
+        .filter(|e| matches!(e, Entry::Frame(_)))
+        .count();
+    assert_eq!(frames, 20_000);
+    let run = run_record(&file.0);
+    assert_eq!(run[RECORDER_MODE_KEY], "lossless");
+    assert_eq!(run["controller"], "diarc");
+}
+
+#[test]
+fn a_lossless_handle_used_after_finish_counts_the_item_and_does_not_wait() {
+    let file = TempFile::new("lossless-after");
+    let options = RecordOptions {
+        queue_capacity: 1,
+        ..RecordOptions::with_mode(RecordMode::Lossless)
+    };
+    let recorder = Recorder::create_with(&file.0, &run_metadata(), &options).unwrap();
+    let h = recorder.handle();
+    recorder.finish().unwrap();
+    let frame = CanAnyFrame::Normal(CanDataFrame::new(StandardId::ZERO, &[1]).unwrap());
+    for i in 0..3 {
+        h.frame(i, Direction::Rx, "vcan0", &frame);
+    }
+    assert_eq!(h.dropped().can_raw, 3);
+}
+
+#[test]
+fn the_run_metadata_says_the_recorder_mode_and_the_default_is_realtime() {
+    let file = TempFile::new("mode");
+    let recorder = Recorder::create(&file.0, &run_metadata()).unwrap();
+    assert_eq!(recorder.handle().mode(), RecordMode::Realtime);
+    assert_eq!(recorder.finish().unwrap().mode, RecordMode::Realtime);
+    assert_eq!(run_record(&file.0)[RECORDER_MODE_KEY], "realtime");
+    for mode in [RecordMode::Realtime, RecordMode::Lossless] {
+        assert_eq!(RecordMode::from_name(mode.name()), Some(mode));
+    }
+    assert_eq!(RecordMode::from_name("sometimes"), None);
+}
+
+#[test]
+fn uncompressed_and_zstd_chunks_read_back_the_same() {
+    let frame = CanAnyFrame::Normal(CanDataFrame::new(StandardId::ZERO, &[1, 2, 3]).unwrap());
+    let mut read = Vec::new();
+    for compression in [
+        ChunkCompression::None,
+        ChunkCompression::Zstd { level: 1 },
+        ChunkCompression::Zstd { level: 3 },
+    ] {
+        let file = TempFile::new("compression");
+        let options = RecordOptions {
+            compression,
+            chunk_size_bytes: 1024,
+            ..RecordOptions::with_mode(RecordMode::Lossless)
+        };
+        let recorder = Recorder::create_with(&file.0, &run_metadata(), &options).unwrap();
+        let h = recorder.handle();
+        for i in 0..500 {
+            h.frame(i, Direction::Tx, "can0", &frame);
+        }
+        assert_eq!(recorder.finish().unwrap().frames_written, 500);
+        let (entries, truncation) = read_all(&file.0);
+        assert_eq!(truncation, None);
+        let frames: Vec<RecordedFrame> = entries
+            .into_iter()
+            .filter_map(|e| match e {
+                Entry::Frame(f) => Some(f),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(frames.len(), 500);
+        read.push(frames);
+    }
+    for r in &read[1..] {
+        assert_eq!(*r, read[0]);
+    }
 }
 
 #[test]
