@@ -84,10 +84,11 @@ impl RecordMode {
 pub enum ChunkCompression {
     /// Uncompressed: about three times the size, and half the writer's time.
     None,
-    /// zstd at `level` (1 fastest, 3 zstd's default, up to 19).
+    /// zstd at `level`: 3 is zstd's default, up to 19 compresses more and slower,
+    /// negative levels (zstd's `--fast=N` is level −N) faster and less.
     Zstd {
         /// The zstd level.
-        level: u32,
+        level: i32,
     },
 }
 
@@ -97,7 +98,7 @@ pub enum ChunkCompression {
 pub struct RecordOptions {
     /// Drop or wait when the queue is full.
     pub mode: RecordMode,
-    /// Items the queue holds before it drops.
+    /// Items the queue holds before it drops (realtime) or waits (lossless).
     pub queue_capacity: usize,
     /// Uncompressed size at which a chunk is closed, bytes.
     pub chunk_size_bytes: u64,
@@ -114,7 +115,9 @@ impl Default for RecordOptions {
             // About 18 s of the rig's 3 500 frames/s; an item is about 100 bytes.
             queue_capacity: 65_536,
             chunk_size_bytes: 64 * 1024,
-            compression: ChunkCompression::Zstd { level: 3 },
+            // zstd's `--fast=5`: the writer takes 14–30 % less time than at zstd's
+            // default level 3 (the recorder benchmark), for files 1.5 times the size.
+            compression: ChunkCompression::Zstd { level: -5 },
             flush_period: Duration::from_secs(1),
         }
     }
@@ -403,7 +406,10 @@ impl McapOut {
                 ChunkCompression::Zstd { .. } => Some(mcap::Compression::Zstd),
             })
             .compression_level(match options.compression {
-                ChunkCompression::Zstd { level } => level,
+                // The crate takes the level as a u32 and hands it to zstd `as i32`:
+                // a negative level goes through in two's complement. Zero would mean
+                // the crate's default.
+                ChunkCompression::Zstd { level } => level as u32,
                 // The library's default.
                 ChunkCompression::None => 0,
             })

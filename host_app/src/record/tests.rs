@@ -321,6 +321,7 @@ fn uncompressed_and_zstd_chunks_read_back_the_same() {
     let mut read = Vec::new();
     for compression in [
         ChunkCompression::None,
+        ChunkCompression::Zstd { level: -5 },
         ChunkCompression::Zstd { level: 1 },
         ChunkCompression::Zstd { level: 3 },
     ] {
