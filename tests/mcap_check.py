@@ -114,6 +114,8 @@ def main() -> int:
           f"/can/raw has {counts['/can/raw']} messages, expected {expected_frames}")
     check("run" in run and "sync_period_s" in run["run"], "no run metadata with sync_period_s")
     check("recorder" in run, "no recorder metadata")
+    check("run" in run and run["run"].get("recorder_mode") in ("lossless", "realtime"),
+          "run metadata has no recorder_mode (lossless or realtime)")
     check("run" in run and int(run["run"].get("protocol_version", "0")) >= 2,
           "run metadata has no protocol_version of 2 or later (whose /nodes carry duty_cmd)")
     check(counts["/nodes"] == 0 or nodes_schema_has_duty_cmd is True,
