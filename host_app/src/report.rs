@@ -14,8 +14,8 @@ use crate::control::indexes::{IndexAccumulator, Indexes};
 use crate::fault_log::FaultLog;
 use crate::record::read::{Entry, ReadError, RecordingReader};
 use crate::record::{
-    BusStatus, Estimates, Nodes, Posture, RECORDER_METADATA, RUN_METADATA, RecorderStatus, Topic,
-    TopicCounts,
+    BusStatus, Estimates, Nodes, Posture, RECORDER_METADATA, RECORDER_MODE_KEY, RUN_METADATA,
+    RecorderStatus, Topic, TopicCounts,
 };
 
 /// `pamrig report` options.
@@ -267,6 +267,7 @@ pub fn run(args: &ReportArgs, mut out: impl Write) -> Result<(), ReportError> {
             "counted_without_nodes": ix.counted_without_nodes,
             "messages": rec.messages,
             "dropped": dropped,
+            "recorder_mode": rec.run.get(RECORDER_MODE_KEY),
             "truncated": rec.truncation,
             "faults": rec.faults.entries(),
             "foreign_frames": rec.last_bus.as_ref().map(|b| b.foreign_frames),
