@@ -8,6 +8,7 @@
 //! code runs on a Cortex-M4F, in unit tests and inside the simulated rig.
 #![cfg_attr(not(test), no_std)]
 
+pub mod board;
 pub mod config;
 pub mod estimator;
 pub mod flow;
