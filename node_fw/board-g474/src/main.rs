@@ -1,0 +1,266 @@
+//! Firmware image of a pamrig driver node on the NUCLEO-G474RE (STM32G474RE).
+//!
+//! The node's logic is `pamrig-node-fw`, unchanged: this image is the glue
+//! that gives [`hal::service`] its hardware and calls it from the main
+//! loop. FDCAN1 at 1 Mbit/s ([`can`]), the two transducers on ADC1 and ADC2
+//! with hardware oversampling ([`sensors`]), the two valves on GPIOs
+//! ([`valves`]), embassy-time's 1 MHz clock, the independent watchdog, and
+//! the node id from jumpers. The pin map and the wiring are in
+//! docs/hardware.md.
+//!
+//! Order at boot: clocks, then the valves into the configured safe state
+//! (they are closed by their gate pull-downs until then), the node id, the
+//! ADCs, CAN, and last the independent watchdog. The safe state stays
+//! forced until the host first starts the node (NMT start); a panic stops
+//! the loop, the watchdog resets the MCU, and the boot starts over in the
+//! safe state.
+#![no_std]
+#![no_main]
+
+mod can;
+mod config;
+mod sensors;
+mod valves;
+
+use core::future::poll_fn;
+
+use defmt::{error, info, warn};
+use defmt_rtt as _;
+use embassy_executor::Spawner;
+use embassy_futures::select::select;
+use embassy_stm32::adc::Adc;
+use embassy_stm32::gpio::{Input, Level, Output, Pull, Speed};
+use embassy_stm32::peripherals::FDCAN1;
+use embassy_stm32::time::Hertz;
+use embassy_stm32::wdg::IndependentWatchdog;
+use embassy_stm32::{Config, bind_interrupts};
+use embassy_time::{Instant, Timer};
+use pamrig_node_fw::board::bus_off::{BusOffAction, BusOffMonitor};
+use pamrig_node_fw::board::loop_timing::LoopTiming;
+use pamrig_node_fw::board::node_id;
+use pamrig_node_fw::config::NodeConfig;
+use pamrig_node_fw::hal::{self, Hardware, MonotonicClock};
+use pamrig_node_fw::node::Node;
+use pamrig_protocol::NmtState;
+use panic_probe as _;
+use static_cell::StaticCell;
+
+use crate::can::{CanPort, Plan, RxQueue, TxQueue};
+use crate::config::{
+    BUS_OFF, CAN_CLOCK_HZ, DEFAULT_NODE_ID, IWDG_TIMEOUT_US, LENGTH, OVERSAMPLER, PRESSURE,
+    SAFE_STATE, TIMING_REPORT_US,
+};
+use crate::sensors::{Length, Pressure, adc_config};
+use crate::valves::{ValveOutput, safe_openings};
+
+// The one place with `unsafe` in this crate's source: the interrupt
+// vectors this macro defines (`#[unsafe(no_mangle)] unsafe extern "C" fn`)
+// for the FDCAN driver's handlers.
+bind_interrupts!(struct Irqs {
+    FDCAN1_IT0 => embassy_stm32::can::IT0InterruptHandler<FDCAN1>;
+    FDCAN1_IT1 => embassy_stm32::can::IT1InterruptHandler<FDCAN1>;
+});
+
+/// The CAN driver's queues, handed to it once at boot.
+static CAN_TX_QUEUE: StaticCell<TxQueue> = StaticCell::new();
+static CAN_RX_QUEUE: StaticCell<RxQueue> = StaticCell::new();
+
+/// embassy-time's clock (1 MHz ticks) as the node's microsecond clock.
+struct Clock;
+
+impl MonotonicClock for Clock {
+    fn now_us(&mut self) -> u64 {
+        Instant::now().as_micros()
+    }
+}
+
+/// 170 MHz from the board's 24 MHz crystal (HSE / 6 × 85 / 2), the ADCs on
+/// the system clock (the driver divides it by 4, to 42.5 MHz), FDCAN on
+/// the crystal itself.
+fn clocks() -> Config {
+    use embassy_stm32::rcc::{
+        Hse, HseMode, Pll, PllMul, PllPreDiv, PllRDiv, PllSource, Sysclk, mux,
+    };
+    let mut config = Config::default();
+    config.rcc.hse = Some(Hse {
+        freq: Hertz(CAN_CLOCK_HZ),
+        mode: HseMode::Oscillator,
+    });
+    config.rcc.pll = Some(Pll {
+        source: PllSource::HSE,
+        prediv: PllPreDiv::DIV6,
+        mul: PllMul::MUL85,
+        divp: None,
+        divq: None,
+        divr: Some(PllRDiv::DIV2),
+    });
+    config.rcc.sys = Sysclk::PLL1_R;
+    // Range 1 boost mode, required above 150 MHz.
+    config.rcc.boost = true;
+    config.rcc.mux.fdcansel = mux::Fdcansel::HSE;
+    config.rcc.mux.adc12sel = mux::Adcsel::SYS;
+    config
+}
+
+/// Whether the last reset came from the independent watchdog (a hung loop
+/// or a panic); clears the reset flags.
+fn reset_by_watchdog() -> bool {
+    let rcc = embassy_stm32::pac::RCC;
+    let by_watchdog = rcc.csr().read().iwdgrstf();
+    rcc.csr().modify(|w| w.set_rmvf(true));
+    by_watchdog
+}
+
+#[embassy_executor::main]
+async fn main(_spawner: Spawner) {
+    let p = embassy_stm32::init(clocks());
+
+    // First the valves: the configured safe state, forced until the host
+    // starts the node.
+    let (fill_open, exhaust_open) = safe_openings(SAFE_STATE);
+    let mut fill = ValveOutput::forced(Output::new(p.PB10, Level::Low, Speed::Low), fill_open);
+    let mut exhaust = ValveOutput::forced(Output::new(p.PA8, Level::Low, Speed::Low), exhaust_open);
+    let mut safe_state_forced = true;
+    if reset_by_watchdog() {
+        warn!("reset by the independent watchdog (a hung loop or a panic)");
+    }
+
+    // The node id: jumpers to ground on PC0..PC3, read once.
+    let id_node = {
+        let jumpers = [
+            Input::new(p.PC0, Pull::Up),
+            Input::new(p.PC1, Pull::Up),
+            Input::new(p.PC2, Pull::Up),
+            Input::new(p.PC3, Pull::Up),
+        ];
+        // Let the pull-ups charge the pins.
+        Timer::after_micros(100).await;
+        node_id::from_jumpers(jumpers.map(|pin| pin.is_low()), DEFAULT_NODE_ID)
+    };
+    let mut node_config = NodeConfig::new(id_node);
+    node_config.safe_state = SAFE_STATE;
+    let mut node = Node::new(node_config);
+    info!(
+        "pamrig node {}: protocol {}, {} conversions per reading",
+        id_node.get(),
+        pamrig_node_fw::PROTOCOL_VERSION,
+        OVERSAMPLER.ratio
+    );
+
+    let mut pressure = Pressure::new(
+        Adc::new(p.ADC1, adc_config(OVERSAMPLER)),
+        p.PA0,
+        OVERSAMPLER,
+        PRESSURE,
+    );
+    let mut length = Length::new(
+        Adc::new(p.ADC2, adc_config(OVERSAMPLER)),
+        p.PA1,
+        OVERSAMPLER,
+        LENGTH,
+    );
+
+    let plan = Plan::from_predicate(|id| node.accepts(id));
+    if matches!(plan, Plan::AllStandard) {
+        warn!("more accepted identifiers than filter elements: filtering in software");
+    }
+    let configurator = embassy_stm32::can::CanConfigurator::new(p.FDCAN1, p.PA11, p.PA12, Irqs);
+    let mut can = CanPort::start(
+        configurator,
+        &plan,
+        CAN_TX_QUEUE.init(TxQueue::new()),
+        CAN_RX_QUEUE.init(RxQueue::new()),
+    );
+    let mut bus_off = BusOffMonitor::new(BUS_OFF);
+
+    let mut led = Output::new(p.PA5, Level::Low, Speed::Low);
+    let mut clock = Clock;
+    let mut timing = LoopTiming::new(node_config.control_period_us);
+    let mut next_report_us = clock.now_us().saturating_add(TIMING_REPORT_US);
+    let mut next_tick_us = 0;
+
+    let mut watchdog = IndependentWatchdog::new(p.IWDG, IWDG_TIMEOUT_US);
+    watchdog.unleash();
+    info!("running");
+
+    loop {
+        let now_us = clock.now_us();
+        if node.tick_due(now_us) {
+            timing.record(now_us);
+            // `Node::tick` schedules the next tick one period after this one.
+            next_tick_us = now_us.saturating_add(u64::from(node_config.control_period_us));
+        }
+
+        match bus_off.update(can.is_bus_off(), now_us) {
+            BusOffAction::None => {}
+            BusOffAction::Recover => {
+                let (tec, rec) = can.error_counters();
+                warn!(
+                    "CAN bus-off #{} (TEC {}, REC {}): recovering",
+                    bus_off.total(),
+                    tec,
+                    rec
+                );
+                can.recover();
+            }
+            BusOffAction::SafeState => {
+                error!(
+                    "CAN bus-off #{}, {} within {} s: off the bus, valves in the safe state until reset",
+                    bus_off.total(),
+                    BUS_OFF.max_bus_offs,
+                    BUS_OFF.window_us / 1_000_000
+                );
+                fill.force(fill_open);
+                exhaust.force(exhaust_open);
+            }
+        }
+
+        hal::service(
+            &mut node,
+            Hardware {
+                pressure: &mut pressure,
+                length: &mut length,
+                fill: &mut fill,
+                exhaust: &mut exhaust,
+                clock: &mut clock,
+                can: &mut can,
+            },
+        );
+        watchdog.pet();
+
+        let operational = node.nmt_state() == NmtState::Operational;
+        if safe_state_forced && operational && !bus_off.latched() {
+            fill.release();
+            exhaust.release();
+            safe_state_forced = false;
+            info!("started: the node drives the valves");
+        }
+        led.set_level(Level::from(operational));
+
+        if now_us >= next_report_us {
+            next_report_us = now_us.saturating_add(TIMING_REPORT_US);
+            if let Some(s) = timing.take() {
+                info!(
+                    "loop: {} periods, mean {} us, min {} us, max {} us, jitter max {} us rms {} us, {} overruns; CAN bus errors {}, bus-offs {}",
+                    s.periods,
+                    s.mean_us,
+                    s.min_us,
+                    s.max_us,
+                    s.max_jitter_us,
+                    s.rms_jitter_us,
+                    s.overruns,
+                    can.bus_errors(),
+                    bus_off.total()
+                );
+            }
+        }
+
+        // Sleep until the next tick or valve edge, or until a frame arrives.
+        let wake_us = next_tick_us.min(node.next_valve_edge_us(now_us));
+        select(
+            Timer::at(Instant::from_micros(wake_us)),
+            poll_fn(|cx| can.poll_received(cx)),
+        )
+        .await;
+    }
+}
