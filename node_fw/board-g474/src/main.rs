@@ -65,12 +65,24 @@ bind_interrupts!(struct Irqs {
 static CAN_TX_QUEUE: StaticCell<TxQueue> = StaticCell::new();
 static CAN_RX_QUEUE: StaticCell<RxQueue> = StaticCell::new();
 
-/// embassy-time's clock (1 MHz ticks) as the node's microsecond clock.
-struct Clock;
+/// The node's microsecond clock: embassy-time's (1 MHz ticks), read once
+/// at the start of each pass of the main loop, so that the loop and the
+/// node agree on the time of the pass (and on when the next tick is due).
+struct PassClock {
+    now_us: u64,
+}
 
-impl MonotonicClock for Clock {
+impl PassClock {
+    /// Reads embassy-time's clock for a new pass.
+    fn start_pass(&mut self) -> u64 {
+        self.now_us = Instant::now().as_micros();
+        self.now_us
+    }
+}
+
+impl MonotonicClock for PassClock {
     fn now_us(&mut self) -> u64 {
-        Instant::now().as_micros()
+        self.now_us
     }
 }
 
@@ -174,9 +186,9 @@ async fn main(_spawner: Spawner) {
     let mut bus_off = BusOffMonitor::new(BUS_OFF);
 
     let mut led = Output::new(p.PA5, Level::Low, Speed::Low);
-    let mut clock = Clock;
+    let mut clock = PassClock { now_us: 0 };
     let mut timing = LoopTiming::new(node_config.control_period_us);
-    let mut next_report_us = clock.now_us().saturating_add(TIMING_REPORT_US);
+    let mut next_report_us = clock.start_pass().saturating_add(TIMING_REPORT_US);
     let mut next_tick_us = 0;
 
     let mut watchdog = IndependentWatchdog::new(p.IWDG, IWDG_TIMEOUT_US);
@@ -184,10 +196,11 @@ async fn main(_spawner: Spawner) {
     info!("running");
 
     loop {
-        let now_us = clock.now_us();
+        let now_us = clock.start_pass();
         if node.tick_due(now_us) {
             timing.record(now_us);
-            // `Node::tick` schedules the next tick one period after this one.
+            // `hal::service` ticks the node at `now_us`, and `Node::tick`
+            // schedules the next tick one period later.
             next_tick_us = now_us.saturating_add(u64::from(node_config.control_period_us));
         }
 

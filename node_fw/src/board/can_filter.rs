@@ -110,6 +110,22 @@ mod tests {
     }
 
     #[test]
+    fn nodes_refuse_extended_identifiers_even_with_an_accepted_standard_part() {
+        use pamrig_protocol::embedded_can::ExtendedId;
+        for id in NodeId::all() {
+            let node = Node::new(NodeConfig::new(id));
+            let accepted = [0x000, 0x080, u32::from(MessageKind::Setpoint.cob_id(id))];
+            for low in accepted {
+                for high in [0, 1, 0x3FF, 0x3_FFFF] {
+                    let raw = (high << 11) | low;
+                    let ext = ExtendedId::new(raw).unwrap();
+                    assert!(!node.accepts(Id::Extended(ext)), "node {id:?}, {raw:#x}");
+                }
+            }
+        }
+    }
+
+    #[test]
     fn pairs_cover_each_identifier_once_and_repeat_an_odd_last_one() {
         let node = Node::new(NodeConfig::new(NodeId::new(2).unwrap()));
         let plan = FilterPlan::<8>::from_predicate(|f| node.accepts(f));
