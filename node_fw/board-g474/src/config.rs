@@ -24,6 +24,12 @@ pub(crate) const DEFAULT_NODE_ID: NodeId = match NodeId::new(1) {
 /// What the valves do when the node is not in control: from reset until the
 /// host first starts the node, after a tripped watchdog, and after repeated
 /// bus-offs.
+///
+/// Before the start the node logic itself holds, and its estimator tracks
+/// the measurements with the valves closed; with `Vent` the board opens the
+/// exhaust behind the logic's back until the start, so while the muscle
+/// empties the estimator is fed a duty that is not the valves' and its
+/// estimates may drift (not measured; `Hold` has no such mismatch).
 pub(crate) const SAFE_STATE: SafeState = SafeState::Hold;
 
 /// The ADC's full-scale reading, counts (12 bits).
