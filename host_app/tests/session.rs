@@ -152,24 +152,23 @@ fn a_reset_node_boots_again_and_is_started_again() {
     assert_eq!(rig_states(&s), vec![NmtState::Operational; 3]);
 }
 
+/// DIARC on the paper's sine for `duration_s` on `plant`, after a fixed 0.2 s hold.
+fn paper_sine_after_a_short_hold(plant: PlantFile, duration_s: f64) -> RunSpec {
+    RunSpec {
+        settle: pamrig::runner::Settle::fixed(0.2),
+        ..RunSpec::paper(
+            ControllerKind::Diarc,
+            Trajectory::paper_sine(),
+            plant,
+            duration_s,
+        )
+        .unwrap()
+    }
+}
+
 #[test]
 fn the_same_seed_gives_the_same_run() {
-    let spec = RunSpec {
-        controller: ControllerKind::Diarc,
-        config: ControllerConfig::paper().unwrap(),
-        trajectory: Trajectory::Sine {
-            amplitude_rad: [3f64.to_radians(), 5f64.to_radians()],
-            period_s: 15.0,
-            phase_rad: [0.0, 0.0],
-        },
-        duration_s: 1.0,
-        plant: plant(),
-        nominal: None,
-        sync_period_s: 0.002,
-        max_missed: 10,
-        trace_every: 0,
-        settle: pamrig::runner::Settle::fixed(0.2),
-    };
+    let spec = paper_sine_after_a_short_hold(plant(), 1.0);
     let a = run_builtin(&spec, |_| {}).unwrap();
     let b = run_builtin(&spec, |_| {}).unwrap();
     assert_eq!(a.indexes, b.indexes);
@@ -269,18 +268,7 @@ fn a_plant_files_bus_faults_act_in_a_run() {
             start_s: 2.5,
             end_s: 3.5,
         });
-    let spec = RunSpec {
-        controller: ControllerKind::Diarc,
-        config: ControllerConfig::paper().unwrap(),
-        trajectory: Trajectory::paper_sine(),
-        duration_s: 4.0,
-        plant,
-        nominal: None,
-        sync_period_s: 0.002,
-        max_missed: 10,
-        trace_every: 0,
-        settle: pamrig::runner::Settle::fixed(0.2),
-    };
+    let spec = paper_sine_after_a_short_hold(plant, 4.0);
     let r = run_builtin(&spec, |_| {}).unwrap();
     assert!(r.aborted.is_some(), "the silent node went unnoticed");
     assert!(
@@ -438,18 +426,7 @@ fn a_storm_of_random_frames_leaves_a_short_counted_fault_list() {
                 count: 500,
             });
     }
-    let spec = RunSpec {
-        controller: ControllerKind::Diarc,
-        config: ControllerConfig::paper().unwrap(),
-        trajectory: Trajectory::paper_sine(),
-        duration_s: 3.0,
-        plant,
-        nominal: None,
-        sync_period_s: 0.002,
-        max_missed: 10,
-        trace_every: 0,
-        settle: pamrig::runner::Settle::fixed(0.2),
-    };
+    let spec = paper_sine_after_a_short_hold(plant, 3.0);
     let r = run_builtin(&spec, |_| {}).unwrap();
     eprintln!(
         "{} foreign frames, by id {:?}, {} distinct faults, max pressure {:.0} Pa",
