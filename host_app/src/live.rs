@@ -34,6 +34,7 @@ use crate::control::workspace::Workspace;
 use crate::fault_log::CountedFault;
 use crate::nominal_file::NominalFile;
 use crate::record::{LogClock, RecordHandle, Recorder};
+use crate::runner::{Settle, SettleClock};
 use crate::session::{
     BuiltinRig, CanLink, Direction, FrameTap, Link, NODES, NodeView, Pacing, Session, SessionError,
     SessionState, SessionStats, Supervision,
@@ -50,9 +51,6 @@ const SNAPSHOT_EVERY: u64 = 10;
 
 /// The bus load is measured over this much link time, s.
 const LOAD_WINDOW_S: f64 = 0.5;
-
-/// The trajectory's first posture is held this long after Start, s.
-pub const SETTLE_S: f64 = 3.0;
 
 /// Faults kept in the snapshot, newest last.
 const FAULTS_SHOWN: usize = 50;
@@ -190,8 +188,11 @@ pub struct RunSnapshot {
     pub kind: ControllerKind,
     /// Its trajectory.
     pub trajectory: Trajectory,
-    /// Time along the trajectory, s (negative while settling).
+    /// Time along the trajectory, s (negative while the shortest hold
+    /// lasts, then 0 until the platform has settled).
     pub t_s: f64,
+    /// Whether the start posture is still held ([`Settle`], as `pamrig run` holds it).
+    pub settling: bool,
     /// The Table I indexes so far.
     pub indexes: Indexes,
 }
@@ -290,8 +291,19 @@ impl Recording {
 struct RunState {
     kind: ControllerKind,
     trajectory: Trajectory,
-    t0_s: f64,
+    /// The hold at the trajectory's first posture.
+    settle: SettleClock,
+    /// When the trajectory started, once the hold is over.
+    t0_s: Option<f64>,
     indexes: IndexAccumulator,
+}
+
+impl RunState {
+    /// Time along the trajectory at `t_s` (see [`RunSnapshot::t_s`]).
+    fn t_s(&self, t_s: f64) -> f64 {
+        self.t0_s
+            .map_or_else(|| self.settle.t_s(SYNC_PERIOD_S), |t0| t_s - t0)
+    }
 }
 
 /// The control side: a session and what the GUI asked of it.
@@ -652,7 +664,8 @@ impl LiveLoop {
         self.run = Some(RunState {
             kind,
             trajectory,
-            t0_s: self.session.time_s() + SETTLE_S,
+            settle: SettleClock::new(&Settle::default(), SYNC_PERIOD_S),
+            t0_s: None,
             indexes: IndexAccumulator::new(SYNC_PERIOD_S, trajectory.period_s()),
         });
         Ok(())
@@ -746,8 +759,8 @@ impl LiveLoop {
 
     fn reference(&self, t_s: f64) -> Option<(Reference, f64)> {
         let run = self.run.as_ref()?;
-        let t = t_s - run.t0_s;
-        Some(if t < 0.0 {
+        let t = run.t_s(t_s);
+        Some(if run.t0_s.is_none() {
             let start = run.trajectory.at(0.0);
             let still = Reference {
                 theta: start.theta,
@@ -764,11 +777,23 @@ impl LiveLoop {
     fn cycle(&mut self) -> Result<(), SessionError> {
         let t_now = self.session.time_s();
         let running = self.session.state() == SessionState::Running;
+        // The trajectory starts with the first cycle after the hold is over.
+        if let Some(run) = self.run.as_mut()
+            && running
+            && run.t0_s.is_none()
+            && run.settle.over().is_some()
+        {
+            run.t0_s = Some(t_now);
+        }
         let reference = if running { self.reference(t_now) } else { None };
+        let settling = self.run.as_ref().is_some_and(|r| r.t0_s.is_none());
         let cycle = self.session.cycle(reference.as_ref().map(|(r, _)| r))?;
-        if let (Some(out), Some((_, t_run)), Some(run)) =
-            (&cycle.control, reference, self.run.as_mut())
-            && t_run >= 0.0
+        if let (Some(run), true, true) = (self.run.as_mut(), running, settling) {
+            run.settle
+                .push(cycle.control.as_ref().map(|o| [o.z1.x, o.z1.y]));
+        }
+        if let (Some(out), Some(_), Some(run)) = (&cycle.control, reference, self.run.as_mut())
+            && !settling
         {
             let duty = cycle
                 .samples
@@ -787,7 +812,7 @@ impl LiveLoop {
                 &self.session,
                 self.cycles,
                 t_run,
-                t_run >= 0.0,
+                !settling,
                 out,
                 &r,
                 duty,
@@ -944,7 +969,8 @@ impl LiveLoop {
             run: self.run.as_ref().map(|r| RunSnapshot {
                 kind: r.kind,
                 trajectory: r.trajectory,
-                t_s: now - r.t0_s,
+                t_s: r.t_s(now),
+                settling: r.t0_s.is_none(),
                 indexes: r.indexes.finish(),
             }),
             running: s.state() == SessionState::Running,
@@ -1120,8 +1146,8 @@ mod tests {
         live.run_cycles(10).unwrap();
         handle.send(Command::Record(Some(path.clone())));
         let before = live.session.stats();
-        // The 3 s settle and 1 s of the trajectory.
-        live.run_cycles(2000).unwrap();
+        // The hold until settled (7 s or so on this plant) and a few seconds of the trajectory.
+        live.run_cycles(6000).unwrap();
         handle.send(Command::Record(None));
         live.step().unwrap();
         let after = live.session.stats();

@@ -117,7 +117,8 @@ impl Settle {
 }
 
 /// Counts the settle's cycles and decides when it is over.
-struct SettleClock {
+#[derive(Clone, Debug)]
+pub(crate) struct SettleClock {
     min_cycles: u64,
     hold_cycles: u64,
     max_cycles: u64,
@@ -127,7 +128,7 @@ struct SettleClock {
 }
 
 impl SettleClock {
-    fn new(rule: &Settle, period_s: f64) -> Self {
+    pub(crate) fn new(rule: &Settle, period_s: f64) -> Self {
         let cycles = |s: f64| (s / period_s).round().max(0.0) as u64;
         Self {
             min_cycles: cycles(rule.min_s),
@@ -140,7 +141,7 @@ impl SettleClock {
     }
 
     /// Whether the hold is over: `Some(settled)` once it is.
-    fn over(&self) -> Option<bool> {
+    pub(crate) fn over(&self) -> Option<bool> {
         let calm = self.tolerance_rad == 0.0 || self.calm_cycles >= self.hold_cycles;
         if self.cycles >= self.min_cycles && calm {
             Some(true)
@@ -152,7 +153,7 @@ impl SettleClock {
     }
 
     /// One cycle of the hold with the error `z1`, rad (`None`: no control output).
-    fn push(&mut self, z1: Option<[f64; 2]>) {
+    pub(crate) fn push(&mut self, z1: Option<[f64; 2]>) {
         self.cycles += 1;
         let within = z1.is_some_and(|e| e.iter().all(|e| e.abs() <= self.tolerance_rad));
         self.calm_cycles = if within { self.calm_cycles + 1 } else { 0 };
@@ -160,7 +161,7 @@ impl SettleClock {
 
     /// Trajectory time of the hold's current cycle: negative until the
     /// shortest hold is over, then 0.
-    fn t_s(&self, period_s: f64) -> f64 {
+    pub(crate) fn t_s(&self, period_s: f64) -> f64 {
         ((self.cycles as f64 - self.min_cycles as f64) * period_s).min(0.0)
     }
 }

@@ -122,13 +122,27 @@ fn snapshot_options() -> SnapshotOptions {
     SnapshotOptions::new().threshold(0.6).max_failed_pixels(0)
 }
 
-/// Started, 7 s later: in the sine, on it.
+/// Started, held until settled, then 4 s into the sine: on it.
 fn running_sine() -> Rig<'static> {
     let mut rig = Rig::new();
     assert_eq!(rig.ui.state().snapshot().state, SessionState::Ready);
     rig.click("Start");
-    // 3 s of settling, then 4 s of the paper's 15 s sine: θ_d near (3°, 5°).
-    rig.run_s(7.0);
+    rig.run_s(1.0);
+    assert!(
+        rig.ui
+            .query_all_by_label_contains("settling")
+            .next()
+            .is_some()
+    );
+    // The hold ends once the platform has settled (7 s or so on this plant);
+    // 4 s of the paper's 15 s sine later θ_d is near (3°, 5°).
+    for _ in 0..30 {
+        let run = rig.ui.state().snapshot().run.clone().unwrap();
+        if !run.settling && run.t_s >= 4.0 {
+            break;
+        }
+        rig.run_s(0.5);
+    }
     let app = rig.ui.state();
     assert_eq!(app.snapshot().state, SessionState::Running);
     let last = *app.history().last().unwrap();

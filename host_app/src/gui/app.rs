@@ -314,6 +314,13 @@ impl PamrigApp {
         if let Some(run) = &self.snapshot.run {
             ui.label(if run.t_s < 0.0 {
                 format!("{}: settling, {:.1} s", kind_name(run.kind), -run.t_s)
+            } else if run.settling {
+                format!(
+                    "{}: settling, until within {}° for {} s",
+                    kind_name(run.kind),
+                    crate::runner::Settle::default().tolerance_deg,
+                    crate::runner::Settle::default().hold_s
+                )
             } else {
                 format!("{}: t = {:.1} s", kind_name(run.kind), run.t_s)
             });
