@@ -81,8 +81,10 @@ mod tests {
         ids.iter().map(|id| id.as_raw()).collect()
     }
 
+    /// A node takes NMT, SYNC and its setpoint, and its own EMCY, SAMPLE and
+    /// HEARTBEAT identifiers, on which only a foreign transmitter can send.
     #[test]
-    fn every_node_passes_nmt_sync_and_its_own_setpoint_only() {
+    fn every_node_passes_nmt_sync_its_setpoint_and_its_own_identifiers_only() {
         for id in NodeId::all() {
             let node = Node::new(NodeConfig::new(id));
             let plan = FilterPlan::<{ 2 * ELEMENTS }>::from_predicate(|f| node.accepts(f));
@@ -94,7 +96,10 @@ mod tests {
                 [
                     MessageKind::Nmt.cob_base(),
                     MessageKind::Sync.cob_base(),
+                    MessageKind::Emergency.cob_id(id),
+                    MessageKind::Sample.cob_id(id),
                     MessageKind::Setpoint.cob_id(id),
+                    MessageKind::Heartbeat.cob_id(id),
                 ],
                 "node {id:?}"
             );
@@ -133,7 +138,14 @@ mod tests {
             .pairs()
             .map(|(a, b)| (a.as_raw(), b.as_raw()))
             .collect();
-        assert_eq!(pairs, [(0x000, 0x080), (0x202, 0x202)]);
+        assert_eq!(pairs, [(0x000, 0x080), (0x082, 0x182), (0x202, 0x702)]);
+        // An odd count repeats the last identifier in its pair.
+        let odd = FilterPlan::<8>::from_predicate(
+            |id| matches!(id, Id::Standard(s) if [0x001, 0x002, 0x003].contains(&s.as_raw())),
+        );
+        let pairs: std::vec::Vec<(u16, u16)> =
+            odd.pairs().map(|(a, b)| (a.as_raw(), b.as_raw())).collect();
+        assert_eq!(pairs, [(0x001, 0x002), (0x003, 0x003)]);
     }
 
     #[test]
