@@ -10,7 +10,7 @@
 //! time it advances with the wall clock.
 
 use pamrig_node_fw::config::{ChamberModel, NodeConfig};
-use pamrig_node_fw::node::Node;
+use pamrig_node_fw::node::{Node, SensorFault};
 use pamrig_node_fw::pwm::PwmConfig;
 use pamrig_protocol::embedded_can::Id;
 use pamrig_protocol::{MessageKind, NodeId};
@@ -58,6 +58,48 @@ const RIG_NODES: [NodeId; 3] = {
     [a, b, c]
 };
 
+/// What one node was given by the rig, in the order it was given; see [`Rig::tap_node`].
+#[derive(Clone, Copy, Debug)]
+pub enum NodeInput<'a> {
+    /// A frame handed to `Node::on_frame`.
+    Frame {
+        /// Time, µs.
+        now_us: u64,
+        /// The frame's identifier.
+        id: Id,
+        /// Whether it is a remote frame.
+        remote: bool,
+        /// Its data.
+        data: &'a [u8],
+    },
+    /// A control tick, with the readings handed to `Node::tick`.
+    Tick {
+        /// Time, µs.
+        now_us: u64,
+        /// Pressure reading, Pa gauge.
+        pressure: Result<f32, SensorFault>,
+        /// Length reading, m of contraction.
+        length: Result<f32, SensorFault>,
+    },
+    /// A frame the node sent, as it went to its port.
+    Sent {
+        /// Time, µs.
+        now_us: u64,
+        /// The frame's identifier.
+        id: Id,
+        /// Its data.
+        data: &'a [u8],
+    },
+    /// The valve commands were read (`Node::valve_commands`).
+    Valves {
+        /// Time, µs.
+        now_us: u64,
+    },
+}
+
+/// Receives a node's inputs as the rig hands them over.
+pub type NodeTap = Box<dyn FnMut(NodeInput<'_>) + Send>;
+
 /// Which nodes' valves are driven how.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Drive {
@@ -83,6 +125,8 @@ pub struct Rig {
     /// Per node, when its valve commands next change (µs); 0 after anything
     /// that may change them (a tick, a frame), so they are read again.
     valve_edge_us: [u64; 3],
+    /// A node whose inputs are reported, and to whom.
+    tap: Option<(usize, NodeTap)>,
 }
 
 /// Whether a frame is the SYNC.
@@ -117,6 +161,23 @@ impl Rig {
             held_sync: vec![None; n_ports],
             valve_edge_us: [0; 3],
             sync_already_given: vec![false; n_ports],
+            tap: None,
+        }
+    }
+
+    /// Reports every input node `index` (0, 1 or 2) is given from now on
+    /// to `tap`: frames, ticks with their readings, reads of its valve
+    /// commands, and what it sends. A recording of them replays the node
+    /// (`pamrig_node_fw::replay`).
+    pub fn tap_node(&mut self, index: usize, tap: NodeTap) {
+        self.tap = Some((index, tap));
+    }
+
+    fn report(&mut self, index: usize, input: NodeInput<'_>) {
+        if let Some((tapped, tap)) = &mut self.tap
+            && *tapped == index
+        {
+            tap(input);
         }
     }
 
@@ -167,28 +228,31 @@ impl Rig {
             if self.nodes.iter().any(|n| n.tick_due(now_us)) {
                 let conversions = self.nodes.each_ref().map(|n| n.config().adc_oversampling);
                 let readings = self.plant.read_sensors_oversampled(conversions);
-                for ((node, r), edge) in self
-                    .nodes
-                    .iter_mut()
-                    .zip(readings)
-                    .zip(&mut self.valve_edge_us)
-                {
-                    if node.tick_due(now_us) {
-                        *edge = 0;
-                        node.tick(
-                            now_us,
-                            Ok(r.pressure_pa_gauge as f32),
-                            Ok(r.contraction_m as f32),
+                for (i, r) in readings.into_iter().enumerate() {
+                    if self.nodes[i].tick_due(now_us) {
+                        self.valve_edge_us[i] = 0;
+                        let pressure = Ok(r.pressure_pa_gauge as f32);
+                        let length = Ok(r.contraction_m as f32);
+                        self.report(
+                            i,
+                            NodeInput::Tick {
+                                now_us,
+                                pressure,
+                                length,
+                            },
                         );
+                        self.nodes[i].tick(now_us, pressure, length);
                     }
                 }
                 self.flush()?;
             }
             // The PWM outputs hold between their edges: read them only there.
-            for (i, node) in self.nodes.iter_mut().enumerate() {
+            for i in 0..self.nodes.len() {
                 if now_us < self.valve_edge_us[i] {
                     continue;
                 }
+                self.report(i, NodeInput::Valves { now_us });
+                let node = &mut self.nodes[i];
                 let out = node.valve_commands(now_us);
                 self.valve_edge_us[i] = node.next_valve_edge_us(now_us);
                 let command = match self.drive {
@@ -207,10 +271,20 @@ impl Rig {
 
     /// Sends what the nodes have queued, each on its own port.
     fn flush(&mut self) -> Result<(), TransportError> {
-        for (node, port) in self.nodes.iter_mut().zip(self.ports.iter_mut()) {
-            while let Some(message) = node.pop_transmit() {
+        for i in 0..self.nodes.len().min(self.ports.len()) {
+            while let Some(message) = self.nodes[i].pop_transmit() {
                 if let Ok(encoded) = message.encode::<socketcan::CanFrame>() {
-                    port.send(&CanAnyFrame::from(encoded.frame))?;
+                    let frame = CanAnyFrame::from(encoded.frame);
+                    let now_us = micros(self.plant.time_s());
+                    self.report(
+                        i,
+                        NodeInput::Sent {
+                            now_us,
+                            id: frame.id(),
+                            data: frame.data(),
+                        },
+                    );
+                    self.ports[i].send(&frame)?;
                 }
             }
         }
@@ -224,6 +298,15 @@ impl Rig {
             return;
         }
         let now_us = micros(self.plant.time_s());
+        self.report(
+            i,
+            NodeInput::Frame {
+                now_us,
+                id: frame.id(),
+                remote: frame.is_remote_frame(),
+                data: frame.data(),
+            },
+        );
         if let Some(node) = self.nodes.get_mut(i) {
             self.valve_edge_us[i] = 0;
             node.on_frame(frame.id(), frame.is_remote_frame(), frame.data(), now_us);
