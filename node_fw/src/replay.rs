@@ -706,13 +706,9 @@ impl<'a> Replay<'a> {
             Err(e) => return Some(Err(e)),
         };
         let now_us = input.now_us;
-        let ticked = self.node.tick_due(now_us);
         let (p, x) = input
             .readings
             .map_or((None, None), |(p, x)| (Some(p), Some(x)));
-        if ticked != input.readings.is_some() {
-            return Some(Err(ReplayError::TickMismatch { now_us }));
-        }
         let mut pressure = Recorded {
             reading: p,
             read: false,
@@ -738,7 +734,10 @@ impl<'a> Replay<'a> {
             },
         );
         around_service(false);
-        if pressure.read != ticked || length.read != ticked {
+        // The node ticked if it read its transducers (a frame of the pass,
+        // an NMT reset, may have made it due): the recording must agree.
+        let ticked = pressure.read;
+        if ticked != input.readings.is_some() || length.read != ticked {
             return Some(Err(ReplayError::TickMismatch { now_us }));
         }
         let mut out = PassOutput {
@@ -826,6 +825,28 @@ mod tests {
         assert!(matches!(
             cut.passes().last(),
             Some(Err(ReplayError::Truncated { .. }))
+        ));
+    }
+
+    #[test]
+    #[allow(clippy::unwrap_used)]
+    fn a_pass_without_readings_where_the_node_ticks_is_refused() {
+        let c = NodeConfig::new(node(1));
+        let mut bytes = std::vec::Vec::new();
+        let mut out = |b: &[u8]| bytes.extend_from_slice(b);
+        let mut enc = Encoder::start(&c, &mut out);
+        // A fresh node is due at once: its first pass must carry readings.
+        let pass = PassInput {
+            now_us: 0,
+            frames: heapless::Vec::new(),
+            readings: None,
+        };
+        enc.pass(&pass, &mut out).unwrap();
+        let rec = Recording::parse(&bytes).unwrap();
+        let mut replay = Replay::new(&rec);
+        assert!(matches!(
+            replay.step(&mut |_| {}),
+            Some(Err(ReplayError::TickMismatch { now_us: 0 }))
         ));
     }
 }
