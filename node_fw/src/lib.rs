@@ -16,6 +16,7 @@ pub mod nmt;
 pub mod node;
 pub mod pressure_loop;
 pub mod pwm;
+#[cfg(feature = "replay")]
 pub mod replay;
 pub mod watchdog;
 
