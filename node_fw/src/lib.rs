@@ -17,6 +17,8 @@ pub mod nmt;
 pub mod node;
 pub mod pressure_loop;
 pub mod pwm;
+#[cfg(feature = "replay")]
+pub mod replay;
 pub mod watchdog;
 
 /// The wire protocol version this firmware speaks.
