@@ -8,7 +8,7 @@ use crate::error::DecodeError;
 use crate::node_id::NodeId;
 use crate::signal::Signal;
 
-/// The six kinds of message on the bus.
+/// The eight kinds of message on the bus.
 ///
 /// Identifiers follow the CiA 301 predefined connection set, so generic
 /// CANopen tools label the traffic correctly:
@@ -20,6 +20,8 @@ use crate::signal::Signal;
 /// | [`Emergency`](MessageKind::Emergency) | `0x080 + node` | node → host | 8 |
 /// | [`Sample`](MessageKind::Sample) (TPDO1) | `0x180 + node` | node → host | 8 |
 /// | [`Setpoint`](MessageKind::Setpoint) (RPDO1) | `0x200 + node` | host → node | 8 |
+/// | [`SdoResponse`](MessageKind::SdoResponse) (TSDO) | `0x580 + node` | node → host | 8 |
+/// | [`SdoRequest`](MessageKind::SdoRequest) (RSDO) | `0x600 + node` | host → node | 8 |
 /// | [`Heartbeat`](MessageKind::Heartbeat) | `0x700 + node` | node → host | 2 |
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum MessageKind {
@@ -33,18 +35,24 @@ pub enum MessageKind {
     Sample,
     /// Host setpoint for one node.
     Setpoint,
+    /// SDO response from a node's SDO server.
+    SdoResponse,
+    /// SDO request to a node's SDO server.
+    SdoRequest,
     /// Heartbeat, including the boot-up message.
     Heartbeat,
 }
 
 impl MessageKind {
     /// Every kind, in identifier order.
-    pub const ALL: [MessageKind; 6] = [
+    pub const ALL: [MessageKind; 8] = [
         MessageKind::Nmt,
         MessageKind::Sync,
         MessageKind::Emergency,
         MessageKind::Sample,
         MessageKind::Setpoint,
+        MessageKind::SdoResponse,
+        MessageKind::SdoRequest,
         MessageKind::Heartbeat,
     ];
 
@@ -56,6 +64,8 @@ impl MessageKind {
             MessageKind::Sync | MessageKind::Emergency => 0x080,
             MessageKind::Sample => 0x180,
             MessageKind::Setpoint => 0x200,
+            MessageKind::SdoResponse => 0x580,
+            MessageKind::SdoRequest => 0x600,
             MessageKind::Heartbeat => 0x700,
         }
     }
@@ -79,7 +89,11 @@ impl MessageKind {
         match self {
             MessageKind::Sync => 1,
             MessageKind::Nmt | MessageKind::Heartbeat => 2,
-            MessageKind::Emergency | MessageKind::Sample | MessageKind::Setpoint => 8,
+            MessageKind::Emergency
+            | MessageKind::Sample
+            | MessageKind::Setpoint
+            | MessageKind::SdoResponse
+            | MessageKind::SdoRequest => 8,
         }
     }
 
@@ -91,6 +105,8 @@ impl MessageKind {
             MessageKind::Emergency => "EMCY",
             MessageKind::Sample => "SAMPLE",
             MessageKind::Setpoint => "SETPOINT",
+            MessageKind::SdoResponse => "SDO_TX",
+            MessageKind::SdoRequest => "SDO_RX",
             MessageKind::Heartbeat => "HEARTBEAT",
         }
     }
@@ -103,6 +119,7 @@ impl MessageKind {
             MessageKind::Emergency => &crate::emcy::EMCY_SIGNALS,
             MessageKind::Sample => &crate::sample::SAMPLE_SIGNALS,
             MessageKind::Setpoint => &crate::setpoint::SETPOINT_SIGNALS,
+            MessageKind::SdoResponse | MessageKind::SdoRequest => &crate::sdo::SDO_SIGNALS,
             MessageKind::Heartbeat => &crate::heartbeat::HEARTBEAT_SIGNALS,
         }
     }
@@ -113,7 +130,11 @@ impl MessageKind {
             MessageKind::Emergency => crate::emcy::EMCY_RESERVED,
             MessageKind::Sample => crate::sample::SAMPLE_RESERVED,
             MessageKind::Setpoint => crate::setpoint::SETPOINT_RESERVED,
-            MessageKind::Nmt | MessageKind::Sync | MessageKind::Heartbeat => 0,
+            MessageKind::Nmt
+            | MessageKind::Sync
+            | MessageKind::Heartbeat
+            | MessageKind::SdoResponse
+            | MessageKind::SdoRequest => 0,
         }
     }
 
@@ -142,6 +163,8 @@ impl MessageKind {
                     0x080 => MessageKind::Emergency,
                     0x180 => MessageKind::Sample,
                     0x200 => MessageKind::Setpoint,
+                    0x580 => MessageKind::SdoResponse,
+                    0x600 => MessageKind::SdoRequest,
                     0x700 => MessageKind::Heartbeat,
                     _ => return Err(unknown),
                 };
@@ -179,7 +202,9 @@ mod tests {
 
     #[test]
     fn identifiers_of_node_zero_and_nodes_above_16_are_unknown() {
-        for raw in [0x180, 0x191, 0x200, 0x27F, 0x700, 0x711, 0x100, 0x7FF] {
+        for raw in [
+            0x180, 0x191, 0x200, 0x27F, 0x580, 0x611, 0x700, 0x711, 0x100, 0x7FF,
+        ] {
             assert!(matches!(
                 MessageKind::classify(std_id(raw)),
                 Err(DecodeError::UnknownId { .. })

@@ -17,12 +17,15 @@
 //! | [`Emergency`] | `0x080 + n` | 8 | error code, error register, 5 bytes node data |
 //! | [`NodeSample`] | `0x180 + n` | 8 | contraction, pressure, duty command, SYNC counter, flags |
 //! | [`NodeSetpoint`] | `0x200 + n` | 8 | p_d, ṗ_dc, coupling f_tᵀz2, SYNC counter, mode |
+//! | [`SdoResponse`] | `0x580 + n` | 8 | CiA 301 SDO, server → client ([`sdo`]) |
+//! | [`SdoRequest`] | `0x600 + n` | 8 | CiA 301 SDO, client → server |
 //! | [`Heartbeat`] | `0x700 + n` | 2 | NMT state, protocol version |
 //!
 //! Encoding saturates a value outside its range and says so in
 //! [`Encoded::saturated`]; decoding refuses an unknown identifier, a wrong
 //! length, reserved bits and out-of-range values with a [`DecodeError`], and
-//! never panics.
+//! never panics. The object dictionary every node serves over SDO is the
+//! one table of [`od`].
 //!
 //! ```
 //! use pamrig_protocol::{MemFrame, Message, NodeId, NodeSetpoint, SetpointMode, SyncCounter};
@@ -50,8 +53,10 @@ mod mem_frame;
 mod message;
 mod nmt;
 mod node_id;
+pub mod od;
 mod owner;
 mod sample;
+pub mod sdo;
 mod setpoint;
 mod signal;
 mod sync;
@@ -67,6 +72,7 @@ pub use nmt::{NmtCommand, NmtCommandSpecifier, NmtState, NmtTarget};
 pub use node_id::NodeId;
 pub use owner::Owner;
 pub use sample::{NodeSample, StatusFlags};
+pub use sdo::{AbortCode, SdoFrame, SdoRequest, SdoResponse};
 pub use setpoint::{MAX_SETPOINT_PA, NodeSetpoint, SetpointMode};
 pub use signal::{Quantized, Signal, SignalValue, SignalValues};
 pub use sync_counter::SyncCounter;

@@ -9,6 +9,7 @@ use crate::kind::MessageKind;
 use crate::nmt::NmtCommand;
 use crate::node_id::NodeId;
 use crate::sample::NodeSample;
+use crate::sdo::SdoFrame;
 use crate::setpoint::NodeSetpoint;
 use crate::signal::{Quantized, SignalValue, SignalValues};
 use crate::sync_counter::SyncCounter;
@@ -29,6 +30,12 @@ pub enum Message {
     Sample(NodeId, NodeSample),
     /// Setpoint to a node.
     Setpoint(NodeId, NodeSetpoint),
+    /// SDO response from a node's server (read it with
+    /// [`SdoResponse::from_bytes`](crate::SdoResponse::from_bytes)).
+    SdoResponse(NodeId, SdoFrame),
+    /// SDO request to a node's server (read it with
+    /// [`SdoRequest::from_bytes`](crate::SdoRequest::from_bytes)).
+    SdoRequest(NodeId, SdoFrame),
     /// Heartbeat (or boot-up) from a node.
     Heartbeat(NodeId, Heartbeat),
 }
@@ -114,6 +121,8 @@ impl Message {
             Message::Emergency(..) => MessageKind::Emergency,
             Message::Sample(..) => MessageKind::Sample,
             Message::Setpoint(..) => MessageKind::Setpoint,
+            Message::SdoResponse(..) => MessageKind::SdoResponse,
+            Message::SdoRequest(..) => MessageKind::SdoRequest,
             Message::Heartbeat(..) => MessageKind::Heartbeat,
         }
     }
@@ -125,6 +134,8 @@ impl Message {
             Message::Emergency(n, _)
             | Message::Sample(n, _)
             | Message::Setpoint(n, _)
+            | Message::SdoResponse(n, _)
+            | Message::SdoRequest(n, _)
             | Message::Heartbeat(n, _) => Some(n),
         }
     }
@@ -164,6 +175,7 @@ impl Message {
                 return (heapless::Vec::from_slice(&r).unwrap_or_default(), m);
             }
             Message::Heartbeat(_, h) => (&h.to_raw(), 0),
+            Message::SdoResponse(_, f) | Message::SdoRequest(_, f) => (&f.to_raw(), 0),
         };
         (
             heapless::Vec::from_slice(raw).unwrap_or_default(),
@@ -282,6 +294,12 @@ impl Message {
             MessageKind::Heartbeat => {
                 let h = Heartbeat::from_raw(&raw)?;
                 node.map(|n| Message::Heartbeat(n, h))
+            }
+            MessageKind::SdoResponse => {
+                node.map(|n| Message::SdoResponse(n, SdoFrame::from_raw(&raw)))
+            }
+            MessageKind::SdoRequest => {
+                node.map(|n| Message::SdoRequest(n, SdoFrame::from_raw(&raw)))
             }
         };
         message.ok_or(DecodeError::UnknownId {

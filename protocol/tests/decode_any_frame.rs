@@ -19,6 +19,8 @@ fn any_id() -> impl Strategy<Value = Id> {
         Just(0x080),
         Just(0x180),
         Just(0x200),
+        Just(0x580),
+        Just(0x600),
         Just(0x700)
     ]
     .prop_flat_map(|base| (0u16..0x80).prop_map(move |n| base + n));

@@ -114,6 +114,10 @@ pub fn message() -> impl Strategy<Value = Message> {
         (node_id(), sample()).prop_map(|(n, s)| Message::Sample(n, s)),
         (node_id(), setpoint()).prop_map(|(n, s)| Message::Setpoint(n, s)),
         (node_id(), heartbeat()).prop_map(|(n, h)| Message::Heartbeat(n, h)),
+        (node_id(), any::<[u8; 8]>())
+            .prop_map(|(n, b)| Message::SdoResponse(n, pamrig_protocol::SdoFrame(b))),
+        (node_id(), any::<[u8; 8]>())
+            .prop_map(|(n, b)| Message::SdoRequest(n, pamrig_protocol::SdoFrame(b))),
     ]
 }
 

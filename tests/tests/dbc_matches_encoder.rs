@@ -135,6 +135,8 @@ fn every_protocol_message() -> Vec<Message> {
                 mode: SetpointMode::Hold,
             },
         ));
+        all.push(Message::SdoResponse(n, SdoFrame([0; 8])));
+        all.push(Message::SdoRequest(n, SdoFrame([0; 8])));
         all.push(Message::Heartbeat(n, Heartbeat::new(NmtState::BootUp)));
     }
     all
@@ -158,7 +160,7 @@ fn dbc_has_exactly_one_message_per_protocol_identifier_with_name_and_length() {
         .iter()
         .map(|m| (m.id.raw(), m.name.clone(), m.size))
         .collect();
-    assert_eq!(rust.len(), 2 + 4 * usize::from(NodeId::MAX));
+    assert_eq!(rust.len(), 2 + 6 * usize::from(NodeId::MAX));
     assert_eq!(file, rust);
 }
 

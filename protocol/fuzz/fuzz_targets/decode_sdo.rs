@@ -1,0 +1,19 @@
+//! Fuzz the SDO codec: any 8 bytes as a request and as a response.
+//!
+//! A frame that reads must write back to bytes that read the same.
+#![no_main]
+
+use libfuzzer_sys::fuzz_target;
+use pamrig_protocol::{SdoRequest, SdoResponse};
+
+fuzz_target!(|input: &[u8]| {
+    let Some((bytes, _)) = input.split_first_chunk::<8>() else {
+        return;
+    };
+    if let Ok(request) = SdoRequest::from_bytes(bytes) {
+        assert_eq!(SdoRequest::from_bytes(&request.to_bytes()), Ok(request));
+    }
+    if let Ok(response) = SdoResponse::from_bytes(bytes) {
+        assert_eq!(SdoResponse::from_bytes(&response.to_bytes()), Ok(response));
+    }
+});
