@@ -174,6 +174,43 @@ impl Default for Limits {
     }
 }
 
+/// Calibration of the transducers: a reading r becomes span · (r − zero).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TransducerCalibration {
+    /// The pressure transducer's reading at 0 Pa gauge, Pa.
+    pub pressure_zero_pa: f32,
+    /// The pressure transducer's span factor.
+    pub pressure_span: f32,
+    /// The length transducer's reading at rest length, m.
+    pub length_zero_m: f32,
+    /// The length transducer's span factor.
+    pub length_span: f32,
+}
+
+impl Default for TransducerCalibration {
+    /// The identity: readings are used as they come.
+    fn default() -> Self {
+        Self {
+            pressure_zero_pa: 0.0,
+            pressure_span: 1.0,
+            length_zero_m: 0.0,
+            length_span: 1.0,
+        }
+    }
+}
+
+impl TransducerCalibration {
+    /// A calibrated pressure, Pa gauge.
+    pub fn pressure_pa(&self, reading_pa: f32) -> f32 {
+        self.pressure_span * (reading_pa - self.pressure_zero_pa)
+    }
+
+    /// A calibrated contraction, m.
+    pub fn contraction_m(&self, reading_m: f32) -> f32 {
+        self.length_span * (reading_m - self.length_zero_m)
+    }
+}
+
 /// Everything a node needs to know.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct NodeConfig {
@@ -203,6 +240,8 @@ pub struct NodeConfig {
     pub estimator: EstimatorConfig,
     /// Enforced limits.
     pub limits: Limits,
+    /// Transducer calibration (identity by default).
+    pub transducers: TransducerCalibration,
 }
 
 impl NodeConfig {
@@ -221,6 +260,7 @@ impl NodeConfig {
             gains: LoopGains::default(),
             estimator: EstimatorConfig::default(),
             limits: Limits::default(),
+            transducers: TransducerCalibration::default(),
         }
     }
 }

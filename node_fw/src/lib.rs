@@ -16,6 +16,7 @@ pub mod nmt;
 pub mod node;
 pub mod pressure_loop;
 pub mod pwm;
+pub mod sdo_server;
 pub mod watchdog;
 
 /// The wire protocol version this firmware speaks.

@@ -15,6 +15,11 @@
 //! so a frame there comes from another transmitter. It is counted and
 //! reported by EMCY ([`ErrorCode::FOREIGN_TRANSMITTER`]); the fault clears
 //! after [`FOREIGN_QUIET_US`] without one.
+//!
+//! Its settings and live values are readable and writable over SDO
+//! (`0x600 + n` requests, `0x580 + n` responses) through the object
+//! dictionary of [`pamrig_protocol::od`]; [`objects`] maps the table's
+//! entries to the node's configuration and state.
 
 use heapless::Deque;
 use pamrig_protocol::embedded_can::Id;
@@ -27,7 +32,12 @@ use crate::config::{NodeConfig, SafeState};
 use crate::nmt::{Nmt, NmtEffect};
 use crate::pressure_loop::{ActiveSetpoint, PressureLoop};
 use crate::pwm::{Override, Pwm, PwmOutput};
+use crate::sdo_server::SdoServer;
 use crate::watchdog::{SetpointCheck, TripCause, Watchdog};
+
+pub mod objects;
+
+pub use objects::ErrorHistory;
 
 /// Why a transducer gave no reading.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -87,6 +97,13 @@ pub const FOREIGN_QUIET_US: u64 = 1_000_000;
 #[derive(Debug)]
 pub struct Node {
     config: NodeConfig,
+    /// The configuration a reset restores: the power-up one, or the last
+    /// one stored over SDO (0x1010).
+    stored: NodeConfig,
+    /// The configuration of [`Node::new`], which 0x1011 restores.
+    factory: NodeConfig,
+    sdo: SdoServer,
+    errors: ErrorHistory,
     nmt: Nmt,
     watchdog: Watchdog,
     pwm: Pwm,
@@ -113,6 +130,10 @@ impl Node {
     pub fn new(config: NodeConfig) -> Self {
         Self {
             config,
+            stored: config,
+            factory: config,
+            sdo: SdoServer::new(),
+            errors: ErrorHistory::default(),
             nmt: Nmt::new(),
             watchdog: Watchdog::new(config.watchdog),
             pwm: Pwm::new(config.pwm),
@@ -205,6 +226,11 @@ impl Node {
     }
 
     fn send(&mut self, message: Message) {
+        if let Message::Emergency(_, e) = message
+            && e.code != ErrorCode::NO_ERROR
+        {
+            self.errors.push(e.code);
+        }
         if self.tx.push_back(message).is_err() {
             self.tx_dropped = self.tx_dropped.saturating_add(1);
         }
@@ -261,10 +287,12 @@ impl Node {
         self.set_fault(|f| &mut f.watchdog, true, cause.error_code(), 0);
     }
 
-    /// Back to the state after power-up (NMT reset node).
+    /// Back to the state after power-up (NMT reset node), with the stored
+    /// configuration.
     fn reset_application(&mut self) {
-        let config = self.config;
-        *self = Self::new(config);
+        let (stored, factory) = (self.stored, self.factory);
+        *self = Self::new(stored);
+        self.factory = factory;
     }
 
     /// Handles one received frame.
@@ -330,6 +358,11 @@ impl Node {
                     self.send(Message::Sample(me, sample));
                 }
             }
+            Message::SdoRequest(node, frame)
+                if node == me && self.nmt.state() != NmtState::Stopped =>
+            {
+                self.on_sdo(&frame.0, now_us);
+            }
             Message::Setpoint(node, sp) if node == me && self.nmt.is_operational() => {
                 match self.watchdog.on_setpoint(sp.sync) {
                     SetpointCheck::Current => {
@@ -353,9 +386,9 @@ impl Node {
         }
     }
 
-    /// The node's acceptance filter: NMT, SYNC and its own setpoint, and
-    /// its own EMCY, sample and heartbeat identifiers, on which only another
-    /// transmitter's frames arrive. The other nodes' frames are none of its
+    /// The node's acceptance filter: NMT, SYNC, its own setpoint and SDO
+    /// requests, and its own EMCY, sample, SDO response and heartbeat
+    /// identifiers, on which only another transmitter's frames arrive. The other nodes' frames are none of its
     /// business; [`Node::on_frame`] drops them undecoded, and a HAL whose
     /// CAN controller has filter banks can program them from this.
     pub fn accepts(&self, id: Id) -> bool {
@@ -365,6 +398,8 @@ impl Node {
         raw == MessageKind::Nmt.cob_base()
             || raw == MessageKind::Sync.cob_base()
             || raw == MessageKind::Setpoint.cob_id(me)
+            || raw == MessageKind::SdoRequest.cob_id(me)
+            || raw == MessageKind::SdoResponse.cob_id(me)
             || raw == MessageKind::Emergency.cob_id(me)
             || raw == MessageKind::Sample.cob_id(me)
             || raw == MessageKind::Heartbeat.cob_id(me)
@@ -415,9 +450,17 @@ impl Node {
     ) {
         self.next_tick_us = now_us.saturating_add(u64::from(self.config.control_period_us));
         self.heartbeat(now_us);
+        if let Some(abort) = self.sdo.poll(now_us) {
+            self.send(Message::SdoResponse(self.config.node_id, abort.into()));
+        }
         let limits = self.config.limits;
-        let pressure = pressure.and_then(|p| in_range(p, limits.pressure_sensor_pa));
-        let length = length.and_then(|x| in_range(x, limits.length_sensor_m));
+        let cal = self.config.transducers;
+        let pressure = pressure
+            .map(|p| cal.pressure_pa(p))
+            .and_then(|p| in_range(p, limits.pressure_sensor_pa));
+        let length = length
+            .map(|x| cal.contraction_m(x))
+            .and_then(|x| in_range(x, limits.length_sensor_m));
         let p_raw = pressure.map_or(i16::MAX, |p| (p / 20.0) as i16);
         self.set_fault(
             |f| &mut f.pressure_sensor,

@@ -108,6 +108,11 @@ impl PressureLoop {
         }
     }
 
+    /// New gains, used from the next step.
+    pub fn set_gains(&mut self, gains: LoopGains) {
+        self.gains = gains;
+    }
+
     /// d̂c2, Pa/s.
     pub fn dc2_pa_s(&self) -> f32 {
         self.dc2_pa_s

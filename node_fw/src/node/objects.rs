@@ -1,0 +1,270 @@
+//! The node behind its object dictionary: which configuration field or
+//! piece of state each entry of [`pamrig_protocol::od`] reads and writes.
+//!
+//! A write changes the node's configuration at once, so the next tick uses
+//! it: the pressure loop's gains in any state, control-critical entries
+//! (estimator, limits, watchdog, transducers, ADC) only in pre-operational,
+//! where the loop and the watchdog are rebuilt from the new configuration.
+//! "save" to 0x1010 makes the configuration the one a reset restores;
+//! "load" to 0x1011 makes the defaults that one.
+
+use pamrig_protocol::od::{
+    self, Access, DataType, DefaultValue, Entry, Key, LOAD_SIGNATURE, MAX_VALUE_LEN, Number,
+    SAVE_SIGNATURE,
+};
+use pamrig_protocol::{AbortCode, ErrorCode, Message, NmtState};
+
+use super::Node;
+use crate::config::{NodeConfig, SafeState};
+use crate::pressure_loop::PressureLoop;
+use crate::sdo_server::Dictionary;
+use crate::watchdog::Watchdog;
+
+/// The pre-defined error field (0x1003): the last eight EMCY codes, newest first.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct ErrorHistory {
+    codes: [u16; 8],
+    count: u8,
+}
+
+impl ErrorHistory {
+    /// Records an error.
+    pub fn push(&mut self, code: ErrorCode) {
+        self.codes.copy_within(0..7, 1);
+        self.codes[0] = code.0;
+        self.count = self.count.saturating_add(1).min(8);
+    }
+
+    /// Errors held, up to 8.
+    pub fn len(&self) -> u8 {
+        self.count
+    }
+
+    /// Whether it holds none.
+    pub fn is_empty(&self) -> bool {
+        self.count == 0
+    }
+
+    /// The `n`-th newest error, 1-based.
+    pub fn get(&self, n: u8) -> Option<u16> {
+        if n == 0 || n > self.count {
+            return None;
+        }
+        self.codes.get(usize::from(n - 1)).copied()
+    }
+}
+
+impl Node {
+    /// The SDO transfers' server state.
+    pub fn sdo_busy(&self) -> bool {
+        self.sdo.busy()
+    }
+
+    /// The pre-defined error field.
+    pub fn error_history(&self) -> &ErrorHistory {
+        &self.errors
+    }
+
+    /// The configuration a reset restores.
+    pub fn stored_config(&self) -> &NodeConfig {
+        &self.stored
+    }
+
+    pub(super) fn on_sdo(&mut self, bytes: &[u8; 8], now_us: u64) {
+        let mut server = self.sdo;
+        let response = server.on_request(bytes, now_us, self);
+        self.sdo = server;
+        if let Some(r) = response {
+            self.send(Message::SdoResponse(self.config.node_id, r.into()));
+        }
+    }
+
+    fn number(&self, key: Key) -> Option<Number> {
+        let c = &self.config;
+        let real = Number::Real;
+        let beta = self.pressure_loop.estimator().beta();
+        Some(match key {
+            Key::Const | Key::ErrorField(_) => return None,
+            Key::ErrorRegister => Number::Unsigned(u32::from(self.faults.register().bits())),
+            Key::ErrorCount => Number::Unsigned(u32::from(self.errors.len())),
+            Key::HeartbeatTime => Number::Unsigned(c.heartbeat_period_us / 1000),
+            Key::StoreAll | Key::RestoreAll => Number::Unsigned(1),
+            Key::K3 => real(c.gains.k3_per_s),
+            Key::K3s => real(c.gains.k3s_pa_s),
+            Key::Eps3 => real(c.gains.eps3_pa),
+            Key::Gamma => real(c.gains.gamma_dc2_per_s),
+            Key::Dc2Max => real(c.gains.dc2_max_pa_s),
+            Key::EstimatorFilter => real(c.estimator.filter_rad_s),
+            Key::EstimatorForgetting => real(c.estimator.forgetting_per_s),
+            Key::EstimatorNormalization => real(c.estimator.normalization),
+            Key::EstimatorGammaMax => real(c.estimator.gamma_max),
+            Key::EstimatorBetaRateMax => real(c.estimator.beta_rate_max),
+            Key::MaxPressure => real(c.limits.max_pressure_pa_gauge),
+            Key::OverpressureHysteresis => real(c.limits.overpressure_hysteresis_pa),
+            Key::WatchdogCycles => Number::Unsigned(u32::from(c.watchdog.max_missed_cycles)),
+            Key::SafeState => Number::Unsigned(match c.safe_state {
+                SafeState::Hold => 0,
+                SafeState::Vent => 1,
+            }),
+            Key::PressureZero => real(c.transducers.pressure_zero_pa),
+            Key::PressureSpan => real(c.transducers.pressure_span),
+            Key::LengthZero => real(c.transducers.length_zero_m),
+            Key::LengthSpan => real(c.transducers.length_span),
+            Key::AdcOversampling => Number::Unsigned(u32::from(c.adc_oversampling)),
+            Key::LivePressure => real(self.reading.map_or(f32::NAN, |(p, _)| p)),
+            Key::LiveContraction => real(self.reading.map_or(f32::NAN, |(_, x)| x)),
+            Key::LiveDutyCmd => real(self.duty_cmd),
+            Key::LiveDc2 => real(self.pressure_loop.dc2_pa_s()),
+            Key::LiveBeta(i) => real(beta.get(usize::from(i)).copied().unwrap_or(f32::NAN)),
+            Key::LivePd => real(self.p_d_pa),
+        })
+    }
+
+    /// Applies a new configuration; `critical` rebuilds what was built from
+    /// the old one (only in pre-operational, where neither runs).
+    fn apply(&mut self, config: NodeConfig, critical: bool) {
+        self.config = config;
+        if critical {
+            self.pressure_loop = PressureLoop::new(&config);
+            self.watchdog = Watchdog::new(config.watchdog);
+        } else {
+            self.pressure_loop.set_gains(config.gains);
+        }
+    }
+}
+
+fn number_from_default(entry: &Entry) -> Option<Number> {
+    let DefaultValue::Number(d) = entry.default else {
+        return None;
+    };
+    Some(match entry.data_type {
+        DataType::Real32 => Number::Real(d as f32),
+        _ => Number::Unsigned(d as u32),
+    })
+}
+
+impl Dictionary for Node {
+    fn read(&self, entry: &Entry, out: &mut [u8; MAX_VALUE_LEN]) -> Result<usize, AbortCode> {
+        if let (Key::Const, DefaultValue::Text(t)) = (entry.key, entry.default) {
+            let bytes = t.as_bytes();
+            let n = bytes.len().min(MAX_VALUE_LEN);
+            for (o, b) in out.iter_mut().zip(bytes).take(n) {
+                *o = *b;
+            }
+            return Ok(n);
+        }
+        let number = match entry.key {
+            Key::Const => number_from_default(entry),
+            Key::ErrorField(n) => Some(Number::Unsigned(self.errors.get(n).map_or(0, u32::from))),
+            key => self.number(key),
+        }
+        .ok_or(AbortCode::GENERAL)?;
+        let mut word = [0u8; 4];
+        let n = entry.encode(number, &mut word);
+        for (o, b) in out.iter_mut().zip(&word).take(n) {
+            *o = *b;
+        }
+        Ok(n)
+    }
+
+    fn check_write(&self, entry: &Entry) -> Result<(), AbortCode> {
+        if entry.access != Access::ReadWrite {
+            return Err(AbortCode::READ_ONLY);
+        }
+        if entry.critical && self.nmt.state() != NmtState::PreOperational {
+            return Err(AbortCode::DEVICE_STATE);
+        }
+        Ok(())
+    }
+
+    fn write(&mut self, entry: &Entry, value: &[u8]) -> Result<(), AbortCode> {
+        self.check_write(entry)?;
+        let number = entry.parse(value)?;
+        let real = match number {
+            Number::Real(r) => r,
+            Number::Unsigned(u) => u as f32,
+        };
+        let unsigned = match number {
+            Number::Unsigned(u) => u,
+            Number::Real(r) => r as u32,
+        };
+        let mut c = self.config;
+        match entry.key {
+            Key::ErrorCount => {
+                if unsigned != 0 {
+                    return Err(AbortCode::INVALID_VALUE);
+                }
+                self.errors = super::ErrorHistory::default();
+                return Ok(());
+            }
+            Key::StoreAll => {
+                if unsigned != SAVE_SIGNATURE {
+                    return Err(AbortCode::CANNOT_STORE);
+                }
+                self.stored = self.config;
+                return Ok(());
+            }
+            Key::RestoreAll => {
+                if unsigned != LOAD_SIGNATURE {
+                    return Err(AbortCode::CANNOT_STORE);
+                }
+                self.stored = self.factory;
+                return Ok(());
+            }
+            Key::HeartbeatTime => c.heartbeat_period_us = unsigned.saturating_mul(1000),
+            Key::K3 => c.gains.k3_per_s = real,
+            Key::K3s => c.gains.k3s_pa_s = real,
+            Key::Eps3 => c.gains.eps3_pa = real,
+            Key::Gamma => c.gains.gamma_dc2_per_s = real,
+            Key::Dc2Max => c.gains.dc2_max_pa_s = real,
+            Key::EstimatorFilter => c.estimator.filter_rad_s = real,
+            Key::EstimatorForgetting => c.estimator.forgetting_per_s = real,
+            Key::EstimatorNormalization => c.estimator.normalization = real,
+            Key::EstimatorGammaMax => c.estimator.gamma_max = real,
+            Key::EstimatorBetaRateMax => c.estimator.beta_rate_max = real,
+            Key::MaxPressure => c.limits.max_pressure_pa_gauge = real,
+            Key::OverpressureHysteresis => c.limits.overpressure_hysteresis_pa = real,
+            Key::WatchdogCycles => {
+                c.watchdog.max_missed_cycles = u8::try_from(unsigned).unwrap_or(u8::MAX);
+            }
+            Key::SafeState => {
+                c.safe_state = if unsigned == 0 {
+                    SafeState::Hold
+                } else {
+                    SafeState::Vent
+                };
+            }
+            Key::PressureZero => c.transducers.pressure_zero_pa = real,
+            Key::PressureSpan => c.transducers.pressure_span = real,
+            Key::LengthZero => c.transducers.length_zero_m = real,
+            Key::LengthSpan => c.transducers.length_span = real,
+            Key::AdcOversampling => {
+                c.adc_oversampling = u16::try_from(unsigned).unwrap_or(u16::MAX);
+            }
+            Key::Const
+            | Key::ErrorRegister
+            | Key::ErrorField(_)
+            | Key::LivePressure
+            | Key::LiveContraction
+            | Key::LiveDutyCmd
+            | Key::LiveDc2
+            | Key::LiveBeta(_)
+            | Key::LivePd => return Err(AbortCode::READ_ONLY),
+        }
+        self.apply(c, entry.critical);
+        Ok(())
+    }
+}
+
+/// Reads an entry of a node as the SDO server would (for tests and the
+/// in-process host tools).
+pub fn read_entry(
+    node: &Node,
+    index: u16,
+    subindex: u8,
+) -> Result<heapless::Vec<u8, MAX_VALUE_LEN>, AbortCode> {
+    let entry = od::find(index, subindex)?;
+    let mut buf = [0u8; MAX_VALUE_LEN];
+    let n = node.read(entry, &mut buf)?;
+    heapless::Vec::from_slice(buf.get(..n).unwrap_or_default()).map_err(|_| AbortCode::GENERAL)
+}
