@@ -152,16 +152,26 @@ fn commands_for_other_nodes_are_ignored() {
 }
 
 #[test]
-fn the_acceptance_filter_takes_nmt_sync_this_nodes_setpoint_and_its_own_identifiers() {
+fn the_acceptance_filter_takes_nmt_sync_this_nodes_setpoint_and_sdo_requests_and_its_own_identifiers()
+ {
     let node = Node::new(NodeConfig::new(me()));
     let accepted: Vec<u16> = (0..0x800)
         .filter(|&raw| node.accepts(Id::Standard(StandardId::new(raw).unwrap())))
         .collect();
     let me = u16::from(ME);
-    // NMT, SYNC, EMCY_2, SAMPLE_2, SETPOINT_2, HEARTBEAT_2.
+    // NMT, SYNC, EMCY_2, SAMPLE_2, SETPOINT_2, SDO_TX_2, SDO_RX_2, HEARTBEAT_2.
     assert_eq!(
         accepted,
-        [0x000, 0x080, 0x080 + me, 0x180 + me, 0x200 + me, 0x700 + me]
+        [
+            0x000,
+            0x080,
+            0x080 + me,
+            0x180 + me,
+            0x200 + me,
+            0x580 + me,
+            0x600 + me,
+            0x700 + me
+        ]
     );
     let extended = pamrig_protocol::embedded_can::ExtendedId::new(0x080).unwrap();
     assert!(!node.accepts(Id::Extended(extended)));

@@ -45,6 +45,7 @@
 #![no_std]
 
 pub mod busload;
+pub mod eds;
 mod emcy;
 mod error;
 mod heartbeat;

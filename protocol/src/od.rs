@@ -431,10 +431,12 @@ pub static DICTIONARY: [Entry; 58] = [
     highest(0x1010, "store.highest", 1),
     entry(0x1010, 1, "store.all", Unsigned32)
         .rw(Key::StoreAll)
+        .default(1.0)
         .about("Write \"save\" (0x65766173) to store every parameter; reads 1: stores on command"),
     highest(0x1011, "restore.highest", 1),
     entry(0x1011, 1, "restore.all", Unsigned32)
         .rw(Key::RestoreAll)
+        .default(1.0)
         .about("Write \"load\" (0x64616F6C) to restore the defaults at the next reset; reads 1"),
     entry(0x1017, 0, "heartbeat_time", Unsigned16)
         .rw(Key::HeartbeatTime)
@@ -481,7 +483,7 @@ pub static DICTIONARY: [Entry; 58] = [
         .unit("Pa/s")
         .range(0.0, 1.0e7)
         .default(200_000.0)
-        .about("Bound of |dc2|"),
+        .about("Bound of the magnitude of dc2"),
     highest(0x2001, "estimator.highest", 5),
     entry(0x2001, 1, "estimator.filter", Real32)
         .rw(Key::EstimatorFilter)
