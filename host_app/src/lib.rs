@@ -18,5 +18,6 @@ pub mod record;
 pub mod replay;
 pub mod report;
 pub mod runner;
+pub mod sdo_client;
 pub mod session;
 pub mod ticks;

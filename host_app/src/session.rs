@@ -36,7 +36,8 @@ use nalgebra::Vector3;
 use pamrig_protocol::embedded_can::{Frame as _, Id};
 use pamrig_protocol::{
     ErrorCode, Message, MessageKind, NmtCommand, NmtCommandSpecifier, NmtState, NmtTarget, NodeId,
-    NodeSample, NodeSetpoint, Owner, PROTOCOL_VERSION, SetpointMode, StatusFlags, SyncCounter,
+    NodeSample, NodeSetpoint, Owner, PROTOCOL_VERSION, SdoFrame, SetpointMode, StatusFlags,
+    SyncCounter,
 };
 use pamrig_sim::PlantFile;
 use pamrig_sim::bus::{BusConfig, BusLoadMeter, VirtualBus, VirtualEndpoint};
@@ -735,6 +736,36 @@ impl Session {
             // master sends, are not the host's business.
             _ => {}
         }
+    }
+
+    /// Sends one SDO request to `node` and waits up to `timeout` (wall
+    /// clock; the lockstep rig has answered once the request has settled)
+    /// for its response. Every other frame that arrives meanwhile is
+    /// handled as in a cycle. `None`: no response in time.
+    pub fn sdo_exchange(
+        &mut self,
+        node: NodeId,
+        request: SdoFrame,
+        timeout: Duration,
+    ) -> Result<Option<SdoFrame>, SessionError> {
+        self.send(Message::SdoRequest(node, request))?;
+        self.link.settle()?;
+        let deadline = Instant::now() + timeout;
+        let mut fresh = [false; 3];
+        while let Some((t, frame)) = self.link.recv(Some(deadline))? {
+            if !matches!(frame, CanAnyFrame::Error(_))
+                && let Ok(Message::SdoResponse(n, response)) = Message::decode(&frame)
+                && n == node
+            {
+                self.stats.frames_rx += 1;
+                if let Some(tap) = &mut self.tap {
+                    tap(Direction::Rx, t, &frame);
+                }
+                return Ok(Some(response));
+            }
+            self.handle(t, &frame, &mut fresh);
+        }
+        Ok(None)
     }
 
     /// A frame on one of the host's identifiers: another transmitter's.
