@@ -13,6 +13,7 @@ pub mod decode;
 pub mod fault_log;
 pub mod gui;
 pub mod live;
+pub mod node_cmd;
 pub mod nominal_file;
 pub mod record;
 pub mod replay;

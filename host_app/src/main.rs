@@ -42,6 +42,10 @@ enum Command {
     /// Print a recording's CAN frames in candump log form, or re-send them
     /// to an interface with their recorded timing.
     Replay(pamrig::replay::ReplayArgs),
+    /// Read and write a node's object dictionary over SDO: `info`, `get
+    /// ENTRY`, `set ENTRY VALUE`, `save`, `restore` (ENTRY a name such as
+    /// `pressure_loop.k3` or `INDEX[:SUB]` in hex).
+    Node(pamrig::node_cmd::NodeArgs),
     /// Worst-case bits of every frame of a control cycle and the bus load.
     Busload {
         /// SYNC rate, Hz.
@@ -188,6 +192,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Some(Command::Gui(args)) => pamrig_gui_args::run(args),
         Some(Command::Run(args)) => run_experiment(args, stdout),
         Some(Command::Calibrate(args)) => pamrig_calibrate_args::run(args, stdout),
+        Some(Command::Node(args)) => pamrig::node_cmd::run(&args, BufWriter::new(stdout)),
         Some(Command::Report(args)) => Ok(pamrig::report::run(&args, BufWriter::new(stdout))?),
         Some(Command::Replay(args)) => {
             let summary = pamrig::replay::run(&args, BufWriter::new(stdout))?;

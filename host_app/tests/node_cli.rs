@@ -1,0 +1,74 @@
+//! `pamrig node` on the built-in rig: names and indexes, units, JSON, and
+//! errors that carry the SDO abort code and its meaning.
+
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use std::process::Command;
+
+fn pamrig(args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_pamrig"))
+        .args(args)
+        .output()
+        .expect("run pamrig");
+    (
+        out.status.success(),
+        String::from_utf8(out.stdout).unwrap(),
+        String::from_utf8(out.stderr).unwrap(),
+    )
+}
+
+#[test]
+fn get_by_name_and_by_index_print_the_value_with_its_unit() {
+    let (ok, by_name, _) = pamrig(&["node", "get", "--node", "2", "pressure_loop.k3"]);
+    assert!(ok);
+    assert_eq!(by_name, "2000:1 pressure_loop.k3 = 5 1/s\n");
+    let (ok, by_index, _) = pamrig(&["node", "get", "--node", "2", "2000:1"]);
+    assert!(ok);
+    assert_eq!(by_index, by_name);
+}
+
+#[test]
+fn set_writes_and_reads_back_and_json_carries_name_value_and_unit() {
+    let (ok, out, err) = pamrig(&[
+        "node",
+        "set",
+        "--node",
+        "3",
+        "pressure_loop.k3",
+        "6",
+        "--json",
+    ]);
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    assert_eq!(v["name"], "pressure_loop.k3");
+    assert_eq!(v["value"], 6.0);
+    assert_eq!(v["unit"], "1/s");
+    assert_eq!(v["index"], "0x2000");
+}
+
+#[test]
+fn refusals_name_the_abort_code_and_its_meaning() {
+    let (ok, _, err) = pamrig(&["node", "set", "--node", "1", "pressure_loop.k3", "600"]);
+    assert!(!ok);
+    assert!(
+        err.contains("0x06090031") && err.contains("written too high"),
+        "{err}"
+    );
+    let (ok, _, err) = pamrig(&["node", "set", "--node", "1", "live.pressure", "1"]);
+    assert!(!ok);
+    assert!(
+        err.contains("0x06010002") && err.contains("read only"),
+        "{err}"
+    );
+    let (ok, _, err) = pamrig(&["node", "get", "--node", "1", "no.such.entry"]);
+    assert!(!ok);
+    assert!(err.contains("neither an entry's name"), "{err}");
+}
+
+#[test]
+fn info_lists_every_entry() {
+    let (ok, out, _) = pamrig(&["node", "info", "--node", "1"]);
+    assert!(ok);
+    assert_eq!(out.lines().count(), pamrig_protocol::od::DICTIONARY.len());
+    assert!(out.contains("1008:0 device_name = \"pamrig muscle driver node\""));
+}
