@@ -164,13 +164,10 @@ pub fn write_markdown_table(w: &mut impl Write) -> fmt::Result {
             e.access.eds(),
             e.unit
         )?;
-        match (e.min, e.max) {
-            (Some(lo), Some(hi)) => {
-                value(w, e, lo)?;
-                w.write_str(" … ")?;
-                value(w, e, hi)?;
-            }
-            _ => {}
+        if let (Some(lo), Some(hi)) = (e.min, e.max) {
+            value(w, e, lo)?;
+            w.write_str(" … ")?;
+            value(w, e, hi)?;
         }
         w.write_str(" | ")?;
         match e.default {

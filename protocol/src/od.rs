@@ -667,7 +667,7 @@ mod tests {
         for e in &DICTIONARY {
             let o = object(e.index).expect("object of every entry");
             assert!(
-                e.name == o.name || e.name.starts_with(&*o.name),
+                e.name == o.name || e.name.starts_with(o.name),
                 "{} in {}",
                 e.name,
                 o.name
