@@ -17,6 +17,7 @@ pub mod node;
 pub mod pressure_loop;
 pub mod pwm;
 pub mod sdo_server;
+pub mod storage;
 pub mod watchdog;
 
 /// The wire protocol version this firmware speaks.

@@ -104,6 +104,12 @@ pub struct Node {
     factory: NodeConfig,
     sdo: SdoServer,
     errors: ErrorHistory,
+    /// A save or restore waits to be written to the storage.
+    save_requested: bool,
+    /// The storage page holding the newest copy, and its sequence number.
+    storage: Option<(crate::storage::Page, u32)>,
+    /// The stored configuration was unusable: EMCY at the next tick.
+    storage_fault: bool,
     nmt: Nmt,
     watchdog: Watchdog,
     pwm: Pwm,
@@ -134,6 +140,9 @@ impl Node {
             factory: config,
             sdo: SdoServer::new(),
             errors: ErrorHistory::default(),
+            save_requested: false,
+            storage: None,
+            storage_fault: false,
             nmt: Nmt::new(),
             watchdog: Watchdog::new(config.watchdog),
             pwm: Pwm::new(config.pwm),
@@ -290,9 +299,12 @@ impl Node {
     /// Back to the state after power-up (NMT reset node), with the stored
     /// configuration.
     fn reset_application(&mut self) {
-        let (stored, factory) = (self.stored, self.factory);
+        let (stored, factory, storage) = (self.stored, self.factory, self.storage);
+        let save_requested = self.save_requested;
         *self = Self::new(stored);
         self.factory = factory;
+        self.storage = storage;
+        self.save_requested = save_requested;
     }
 
     /// Handles one received frame.
@@ -450,6 +462,9 @@ impl Node {
     ) {
         self.next_tick_us = now_us.saturating_add(u64::from(self.config.control_period_us));
         self.heartbeat(now_us);
+        if core::mem::take(&mut self.storage_fault) {
+            self.emergency(ErrorCode::STORED_CONFIG_INVALID, 0);
+        }
         if let Some(abort) = self.sdo.poll(now_us) {
             self.send(Message::SdoResponse(self.config.node_id, abort.into()));
         }

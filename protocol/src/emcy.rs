@@ -90,6 +90,10 @@ impl ErrorCode {
     /// identity. Node data bytes 1–2 hold that identifier, bytes 3–4 how
     /// many such frames the node has received (saturating).
     pub const FOREIGN_TRANSMITTER: ErrorCode = ErrorCode(0xFF30);
+    /// The stored configuration was unreadable (corrupt, or of another
+    /// format version), or could not be written: the node runs on the
+    /// defaults (CiA 301 class 0x63xx, data set).
+    pub const STORED_CONFIG_INVALID: ErrorCode = ErrorCode(0x6310);
 
     /// Whether this is one of the codes pamrig's nodes send (the constants
     /// above). Another code on a pamrig node's EMCY identifier came from a
@@ -107,6 +111,7 @@ impl ErrorCode {
                 | Self::PRESSURE_SENSOR_RANGE
                 | Self::LENGTH_SENSOR_RANGE
                 | Self::FOREIGN_TRANSMITTER
+                | Self::STORED_CONFIG_INVALID
         )
     }
 
@@ -124,6 +129,9 @@ impl ErrorCode {
             Self::PRESSURE_SENSOR_RANGE => "pressure sensor out of range",
             Self::LENGTH_SENSOR_RANGE => "length sensor out of range",
             Self::FOREIGN_TRANSMITTER => "another transmitter sends on this node's identifiers",
+            Self::STORED_CONFIG_INVALID => {
+                "stored configuration invalid or not written: defaults in use"
+            }
             ErrorCode(code) => match code >> 12 {
                 0x1 => "generic error",
                 0x2 => "current",

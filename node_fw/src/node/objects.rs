@@ -18,6 +18,7 @@ use super::Node;
 use crate::config::{NodeConfig, SafeState};
 use crate::pressure_loop::PressureLoop;
 use crate::sdo_server::Dictionary;
+use crate::storage::Page;
 use crate::watchdog::Watchdog;
 
 /// The pre-defined error field (0x1003): the last eight EMCY codes, newest first.
@@ -68,6 +69,33 @@ impl Node {
     /// The configuration a reset restores.
     pub fn stored_config(&self) -> &NodeConfig {
         &self.stored
+    }
+
+    /// The node's stored configuration as a node, to read entries from.
+    pub(crate) fn stored_view(&self) -> Node {
+        Node::new(self.stored)
+    }
+
+    pub(crate) fn set_factory(&mut self, factory: NodeConfig) {
+        self.factory = factory;
+    }
+
+    /// Where the newest stored copy is; `fault`: report an unusable one.
+    pub(crate) fn set_storage_state(&mut self, from: Option<(Page, u32)>, fault: bool) {
+        self.storage = from;
+        self.storage_fault = fault;
+    }
+
+    pub(crate) fn storage_page(&self) -> Option<(Page, u32)> {
+        self.storage
+    }
+
+    pub(crate) fn take_save_request(&mut self) -> bool {
+        core::mem::take(&mut self.save_requested)
+    }
+
+    pub(crate) fn report_storage_fault(&mut self) {
+        self.emergency(ErrorCode::STORED_CONFIG_INVALID, 1);
     }
 
     pub(super) fn on_sdo(&mut self, bytes: &[u8; 8], now_us: u64) {
@@ -180,10 +208,6 @@ impl Dictionary for Node {
     fn write(&mut self, entry: &Entry, value: &[u8]) -> Result<(), AbortCode> {
         self.check_write(entry)?;
         let number = entry.parse(value)?;
-        let real = match number {
-            Number::Real(r) => r,
-            Number::Unsigned(u) => u as f32,
-        };
         let unsigned = match number {
             Number::Unsigned(u) => u,
             Number::Real(r) => r as u32,
@@ -202,6 +226,7 @@ impl Dictionary for Node {
                     return Err(AbortCode::CANNOT_STORE);
                 }
                 self.stored = self.config;
+                self.save_requested = true;
                 return Ok(());
             }
             Key::RestoreAll => {
@@ -209,51 +234,72 @@ impl Dictionary for Node {
                     return Err(AbortCode::CANNOT_STORE);
                 }
                 self.stored = self.factory;
+                self.save_requested = true;
                 return Ok(());
             }
-            Key::HeartbeatTime => c.heartbeat_period_us = unsigned.saturating_mul(1000),
-            Key::K3 => c.gains.k3_per_s = real,
-            Key::K3s => c.gains.k3s_pa_s = real,
-            Key::Eps3 => c.gains.eps3_pa = real,
-            Key::Gamma => c.gains.gamma_dc2_per_s = real,
-            Key::Dc2Max => c.gains.dc2_max_pa_s = real,
-            Key::EstimatorFilter => c.estimator.filter_rad_s = real,
-            Key::EstimatorForgetting => c.estimator.forgetting_per_s = real,
-            Key::EstimatorNormalization => c.estimator.normalization = real,
-            Key::EstimatorGammaMax => c.estimator.gamma_max = real,
-            Key::EstimatorBetaRateMax => c.estimator.beta_rate_max = real,
-            Key::MaxPressure => c.limits.max_pressure_pa_gauge = real,
-            Key::OverpressureHysteresis => c.limits.overpressure_hysteresis_pa = real,
-            Key::WatchdogCycles => {
-                c.watchdog.max_missed_cycles = u8::try_from(unsigned).unwrap_or(u8::MAX);
-            }
-            Key::SafeState => {
-                c.safe_state = if unsigned == 0 {
-                    SafeState::Hold
-                } else {
-                    SafeState::Vent
-                };
-            }
-            Key::PressureZero => c.transducers.pressure_zero_pa = real,
-            Key::PressureSpan => c.transducers.pressure_span = real,
-            Key::LengthZero => c.transducers.length_zero_m = real,
-            Key::LengthSpan => c.transducers.length_span = real,
-            Key::AdcOversampling => {
-                c.adc_oversampling = u16::try_from(unsigned).unwrap_or(u16::MAX);
-            }
-            Key::Const
-            | Key::ErrorRegister
-            | Key::ErrorField(_)
-            | Key::LivePressure
-            | Key::LiveContraction
-            | Key::LiveDutyCmd
-            | Key::LiveDc2
-            | Key::LiveBeta(_)
-            | Key::LivePd => return Err(AbortCode::READ_ONLY),
+            key => set_config(&mut c, key, number)?,
         }
         self.apply(c, entry.critical);
         Ok(())
     }
+}
+
+/// Sets the configuration field behind `key` (already range-checked):
+/// what a download and a stored page both write.
+pub(crate) fn set_config(c: &mut NodeConfig, key: Key, number: Number) -> Result<(), AbortCode> {
+    let real = match number {
+        Number::Real(r) => r,
+        Number::Unsigned(u) => u as f32,
+    };
+    let unsigned = match number {
+        Number::Unsigned(u) => u,
+        Number::Real(r) => r as u32,
+    };
+    match key {
+        Key::HeartbeatTime => c.heartbeat_period_us = unsigned.saturating_mul(1000),
+        Key::K3 => c.gains.k3_per_s = real,
+        Key::K3s => c.gains.k3s_pa_s = real,
+        Key::Eps3 => c.gains.eps3_pa = real,
+        Key::Gamma => c.gains.gamma_dc2_per_s = real,
+        Key::Dc2Max => c.gains.dc2_max_pa_s = real,
+        Key::EstimatorFilter => c.estimator.filter_rad_s = real,
+        Key::EstimatorForgetting => c.estimator.forgetting_per_s = real,
+        Key::EstimatorNormalization => c.estimator.normalization = real,
+        Key::EstimatorGammaMax => c.estimator.gamma_max = real,
+        Key::EstimatorBetaRateMax => c.estimator.beta_rate_max = real,
+        Key::MaxPressure => c.limits.max_pressure_pa_gauge = real,
+        Key::OverpressureHysteresis => c.limits.overpressure_hysteresis_pa = real,
+        Key::WatchdogCycles => {
+            c.watchdog.max_missed_cycles = u8::try_from(unsigned).unwrap_or(u8::MAX);
+        }
+        Key::SafeState => {
+            c.safe_state = if unsigned == 0 {
+                SafeState::Hold
+            } else {
+                SafeState::Vent
+            };
+        }
+        Key::PressureZero => c.transducers.pressure_zero_pa = real,
+        Key::PressureSpan => c.transducers.pressure_span = real,
+        Key::LengthZero => c.transducers.length_zero_m = real,
+        Key::LengthSpan => c.transducers.length_span = real,
+        Key::AdcOversampling => {
+            c.adc_oversampling = u16::try_from(unsigned).unwrap_or(u16::MAX);
+        }
+        Key::Const
+        | Key::ErrorRegister
+        | Key::ErrorField(_)
+        | Key::LivePressure
+        | Key::LiveContraction
+        | Key::LiveDutyCmd
+        | Key::LiveDc2
+        | Key::LiveBeta(_)
+        | Key::LivePd
+        | Key::ErrorCount
+        | Key::StoreAll
+        | Key::RestoreAll => return Err(AbortCode::READ_ONLY),
+    }
+    Ok(())
 }
 
 /// Reads an entry of a node as the SDO server would (for tests and the
