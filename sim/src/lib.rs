@@ -11,6 +11,7 @@ pub mod dynamics;
 pub mod faults;
 pub mod kinematics;
 pub mod muscle;
+pub mod node_storage;
 pub mod params;
 pub mod plant;
 pub mod rig;

@@ -34,6 +34,10 @@ struct Cli {
     /// Stop after this much simulated time, s.
     #[arg(long, value_name = "S")]
     duration_s: Option<f64>,
+    /// Directory of the nodes' storage files (`node1.nvm` …): the nodes
+    /// power up from them and their SDO saves go there.
+    #[arg(long, value_name = "DIR", requires = "can")]
+    storage: Option<PathBuf>,
 }
 
 fn main() -> ExitCode {
@@ -81,6 +85,10 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         ports.push(Box::new(SocketCanTransport::open(&iface, false)?));
     }
     let mut rig = Rig::new(&file, ports, cli.sync_period_ms * 1e-3);
+    if let Some(dir) = &cli.storage {
+        std::fs::create_dir_all(dir)?;
+        rig = rig.with_storage(dir);
+    }
     let mode = if cli.realtime {
         "real time"
     } else {

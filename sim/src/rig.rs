@@ -16,6 +16,7 @@ use pamrig_protocol::embedded_can::Id;
 use pamrig_protocol::{MessageKind, NodeId};
 use socketcan::{CanAnyFrame, EmbeddedFrame};
 
+use crate::node_storage::FileStorage;
 use crate::params::{Model, PlantFile, ValveMode};
 use crate::plant::{Plant, ValveCommand};
 use crate::transport::{Transport, TransportError};
@@ -83,6 +84,8 @@ pub struct Rig {
     /// Per node, when its valve commands next change (µs); 0 after anything
     /// that may change them (a tick, a frame), so they are read again.
     valve_edge_us: [u64; 3],
+    /// Per node, its storage file (none: saves last until power-off).
+    storage: Option<[FileStorage; 3]>,
 }
 
 /// Whether a frame is the SYNC.
@@ -117,7 +120,20 @@ impl Rig {
             held_sync: vec![None; n_ports],
             valve_edge_us: [0; 3],
             sync_already_given: vec![false; n_ports],
+            storage: None,
         }
+    }
+
+    /// Gives each node a storage file in `dir` (`node1.nvm` …) and powers
+    /// the nodes up from what it holds; their saves go there from now on.
+    pub fn with_storage(mut self, dir: &std::path::Path) -> Self {
+        let mut storage = RIG_NODES.map(|id| FileStorage::in_dir(dir, id));
+        for (node, st) in self.nodes.iter_mut().zip(&mut storage) {
+            *node = Node::boot_from(*node.config(), st);
+        }
+        self.valve_edge_us = [0; 3];
+        self.storage = Some(storage);
+        self
     }
 
     /// Powers the three nodes up again with their configurations changed by
@@ -227,6 +243,9 @@ impl Rig {
         if let Some(node) = self.nodes.get_mut(i) {
             self.valve_edge_us[i] = 0;
             node.on_frame(frame.id(), frame.is_remote_frame(), frame.data(), now_us);
+            if let Some(st) = self.storage.as_mut().and_then(|s| s.get_mut(i)) {
+                node.service_storage(st);
+            }
         }
     }
 
