@@ -11,7 +11,7 @@
 //! command; a transducer out of range closes the valves.
 //!
 //! The node also listens on its own identifiers (EMCY_n, SAMPLE_n,
-//! HEARTBEAT_n): its CAN controller does not receive what it sends itself,
+//! SDO_TX_n, HEARTBEAT_n): its CAN controller does not receive what it sends itself,
 //! so a frame there comes from another transmitter. It is counted and
 //! reported by EMCY ([`ErrorCode::FOREIGN_TRANSMITTER`]); the fault clears
 //! after [`FOREIGN_QUIET_US`] without one.
@@ -224,7 +224,7 @@ impl Node {
     }
 
     /// Frames received on the node's own identifiers (EMCY_n, SAMPLE_n,
-    /// HEARTBEAT_n) since power-up or reset: another transmitter's.
+    /// SDO_TX_n, HEARTBEAT_n) since power-up or reset: another transmitter's.
     pub fn foreign_frames(&self) -> u32 {
         self.foreign_frames
     }
