@@ -19,6 +19,8 @@ pub mod pressure_loop;
 pub mod pwm;
 #[cfg(feature = "replay")]
 pub mod replay;
+pub mod sdo_server;
+pub mod storage;
 pub mod watchdog;
 
 /// The wire protocol version this firmware speaks.

@@ -11,10 +11,15 @@
 //! command; a transducer out of range closes the valves.
 //!
 //! The node also listens on its own identifiers (EMCY_n, SAMPLE_n,
-//! HEARTBEAT_n): its CAN controller does not receive what it sends itself,
+//! SDO_TX_n, HEARTBEAT_n): its CAN controller does not receive what it sends itself,
 //! so a frame there comes from another transmitter. It is counted and
 //! reported by EMCY ([`ErrorCode::FOREIGN_TRANSMITTER`]); the fault clears
 //! after [`FOREIGN_QUIET_US`] without one.
+//!
+//! Its settings and live values are readable and writable over SDO
+//! (`0x600 + n` requests, `0x580 + n` responses) through the object
+//! dictionary of [`pamrig_protocol::od`]; [`objects`] maps the table's
+//! entries to the node's configuration and state.
 
 use heapless::Deque;
 use pamrig_protocol::embedded_can::Id;
@@ -27,7 +32,12 @@ use crate::config::{NodeConfig, SafeState};
 use crate::nmt::{Nmt, NmtEffect};
 use crate::pressure_loop::{ActiveSetpoint, PressureLoop};
 use crate::pwm::{Override, Pwm, PwmOutput};
+use crate::sdo_server::SdoServer;
 use crate::watchdog::{SetpointCheck, TripCause, Watchdog};
+
+pub mod objects;
+
+pub use objects::ErrorHistory;
 
 /// Why a transducer gave no reading.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -87,6 +97,19 @@ pub const FOREIGN_QUIET_US: u64 = 1_000_000;
 #[derive(Debug)]
 pub struct Node {
     config: NodeConfig,
+    /// The configuration a reset restores: the power-up one, or the last
+    /// one stored over SDO (0x1010).
+    stored: NodeConfig,
+    /// The configuration of [`Node::new`], which 0x1011 restores.
+    factory: NodeConfig,
+    sdo: SdoServer,
+    errors: ErrorHistory,
+    /// A save or restore waits to be written to the storage.
+    save_requested: bool,
+    /// The storage page holding the newest copy, and its sequence number.
+    storage: Option<(crate::storage::Page, u32)>,
+    /// The stored configuration was unusable: EMCY at the next tick.
+    storage_fault: bool,
     nmt: Nmt,
     watchdog: Watchdog,
     pwm: Pwm,
@@ -113,6 +136,13 @@ impl Node {
     pub fn new(config: NodeConfig) -> Self {
         Self {
             config,
+            stored: config,
+            factory: config,
+            sdo: SdoServer::new(),
+            errors: ErrorHistory::default(),
+            save_requested: false,
+            storage: None,
+            storage_fault: false,
             nmt: Nmt::new(),
             watchdog: Watchdog::new(config.watchdog),
             pwm: Pwm::new(config.pwm),
@@ -194,7 +224,7 @@ impl Node {
     }
 
     /// Frames received on the node's own identifiers (EMCY_n, SAMPLE_n,
-    /// HEARTBEAT_n) since power-up or reset: another transmitter's.
+    /// SDO_TX_n, HEARTBEAT_n) since power-up or reset: another transmitter's.
     pub fn foreign_frames(&self) -> u32 {
         self.foreign_frames
     }
@@ -205,6 +235,11 @@ impl Node {
     }
 
     fn send(&mut self, message: Message) {
+        if let Message::Emergency(_, e) = message
+            && e.code != ErrorCode::NO_ERROR
+        {
+            self.errors.push(e.code);
+        }
         if self.tx.push_back(message).is_err() {
             self.tx_dropped = self.tx_dropped.saturating_add(1);
         }
@@ -261,10 +296,15 @@ impl Node {
         self.set_fault(|f| &mut f.watchdog, true, cause.error_code(), 0);
     }
 
-    /// Back to the state after power-up (NMT reset node).
+    /// Back to the state after power-up (NMT reset node), with the stored
+    /// configuration.
     fn reset_application(&mut self) {
-        let config = self.config;
-        *self = Self::new(config);
+        let (stored, factory, storage) = (self.stored, self.factory, self.storage);
+        let save_requested = self.save_requested;
+        *self = Self::new(stored);
+        self.factory = factory;
+        self.storage = storage;
+        self.save_requested = save_requested;
     }
 
     /// Handles one received frame.
@@ -330,6 +370,11 @@ impl Node {
                     self.send(Message::Sample(me, sample));
                 }
             }
+            Message::SdoRequest(node, frame)
+                if node == me && self.nmt.state() != NmtState::Stopped =>
+            {
+                self.on_sdo(&frame.0, now_us);
+            }
             Message::Setpoint(node, sp) if node == me && self.nmt.is_operational() => {
                 match self.watchdog.on_setpoint(sp.sync) {
                     SetpointCheck::Current => {
@@ -353,9 +398,9 @@ impl Node {
         }
     }
 
-    /// The node's acceptance filter: NMT, SYNC and its own setpoint, and
-    /// its own EMCY, sample and heartbeat identifiers, on which only another
-    /// transmitter's frames arrive. The other nodes' frames are none of its
+    /// The node's acceptance filter: NMT, SYNC, its own setpoint and SDO
+    /// requests, and its own EMCY, sample, SDO response and heartbeat
+    /// identifiers, on which only another transmitter's frames arrive. The other nodes' frames are none of its
     /// business; [`Node::on_frame`] drops them undecoded, and a HAL whose
     /// CAN controller has filter banks can program them from this.
     pub fn accepts(&self, id: Id) -> bool {
@@ -365,6 +410,8 @@ impl Node {
         raw == MessageKind::Nmt.cob_base()
             || raw == MessageKind::Sync.cob_base()
             || raw == MessageKind::Setpoint.cob_id(me)
+            || raw == MessageKind::SdoRequest.cob_id(me)
+            || raw == MessageKind::SdoResponse.cob_id(me)
             || raw == MessageKind::Emergency.cob_id(me)
             || raw == MessageKind::Sample.cob_id(me)
             || raw == MessageKind::Heartbeat.cob_id(me)
@@ -415,9 +462,20 @@ impl Node {
     ) {
         self.next_tick_us = now_us.saturating_add(u64::from(self.config.control_period_us));
         self.heartbeat(now_us);
+        if core::mem::take(&mut self.storage_fault) {
+            self.emergency(ErrorCode::STORED_CONFIG_INVALID, 0);
+        }
+        if let Some(abort) = self.sdo.poll(now_us) {
+            self.send(Message::SdoResponse(self.config.node_id, abort.into()));
+        }
         let limits = self.config.limits;
-        let pressure = pressure.and_then(|p| in_range(p, limits.pressure_sensor_pa));
-        let length = length.and_then(|x| in_range(x, limits.length_sensor_m));
+        let cal = self.config.transducers;
+        let pressure = pressure
+            .map(|p| cal.pressure_pa(p))
+            .and_then(|p| in_range(p, limits.pressure_sensor_pa));
+        let length = length
+            .map(|x| cal.contraction_m(x))
+            .and_then(|x| in_range(x, limits.length_sensor_m));
         let p_raw = pressure.map_or(i16::MAX, |p| (p / 20.0) as i16);
         self.set_fault(
             |f| &mut f.pressure_sensor,

@@ -81,10 +81,11 @@ mod tests {
         ids.iter().map(|id| id.as_raw()).collect()
     }
 
-    /// A node takes NMT, SYNC and its setpoint, and its own EMCY, SAMPLE and
-    /// HEARTBEAT identifiers, on which only a foreign transmitter can send.
+    /// A node takes NMT, SYNC, its setpoint and its SDO requests, and its own
+    /// EMCY, SAMPLE, SDO response and HEARTBEAT identifiers, on which only a
+    /// foreign transmitter can send.
     #[test]
-    fn every_node_passes_nmt_sync_its_setpoint_and_its_own_identifiers_only() {
+    fn every_node_passes_its_inputs_and_its_own_identifiers_only() {
         for id in NodeId::all() {
             let node = Node::new(NodeConfig::new(id));
             let plan = FilterPlan::<{ 2 * ELEMENTS }>::from_predicate(|f| node.accepts(f));
@@ -99,6 +100,8 @@ mod tests {
                     MessageKind::Emergency.cob_id(id),
                     MessageKind::Sample.cob_id(id),
                     MessageKind::Setpoint.cob_id(id),
+                    MessageKind::SdoResponse.cob_id(id),
+                    MessageKind::SdoRequest.cob_id(id),
                     MessageKind::Heartbeat.cob_id(id),
                 ],
                 "node {id:?}"
@@ -138,7 +141,15 @@ mod tests {
             .pairs()
             .map(|(a, b)| (a.as_raw(), b.as_raw()))
             .collect();
-        assert_eq!(pairs, [(0x000, 0x080), (0x082, 0x182), (0x202, 0x702)]);
+        assert_eq!(
+            pairs,
+            [
+                (0x000, 0x080),
+                (0x082, 0x182),
+                (0x202, 0x582),
+                (0x602, 0x702)
+            ]
+        );
         // An odd count repeats the last identifier in its pair.
         let odd = FilterPlan::<8>::from_predicate(
             |id| matches!(id, Id::Standard(s) if [0x001, 0x002, 0x003].contains(&s.as_raw())),
