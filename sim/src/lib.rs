@@ -2,7 +2,8 @@
 //!
 //! Everything the rig needs to run without hardware: the plant (platform
 //! dynamics, muscles, chambers, valves, sensors), its parameter files, fault
-//! injection, the in-process virtual CAN bus and the transports that host and
+//! injection, the spread files campaigns draw plants from, the in-process
+//! virtual CAN bus and the transports that host and
 //! nodes use, on the virtual bus or on SocketCAN.
 
 pub mod bus;
@@ -15,6 +16,7 @@ pub mod params;
 pub mod plant;
 pub mod rig;
 pub mod sensors;
+pub mod spread;
 pub mod transport;
 pub mod valve;
 

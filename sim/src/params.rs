@@ -546,17 +546,24 @@ impl PlantFile {
             path: path.to_string(),
             message: e.to_string(),
         })?;
+        file.check(path)?;
+        Ok(file)
+    }
+
+    /// Checks every value against its physical range as [`PlantFile::from_toml`]
+    /// does; `path` names the file (or where the plant came from) in the error.
+    pub fn check(&self, path: &str) -> Result<(), PlantFileError> {
         let mut checker = Checker { path, error: None };
-        checker.model("nominal", &file.nominal);
-        checker.truth(&file.truth);
-        for (i, fault) in file.faults.iter().enumerate() {
+        checker.model("nominal", &self.nominal);
+        checker.truth(&self.truth);
+        for (i, fault) in self.faults.iter().enumerate() {
             if let Err((key, value, rule)) = fault.check() {
                 checker.fail(format!("faults[{i}].{key}"), value, &rule);
             }
         }
         match checker.error {
             Some(e) => Err(e),
-            None => Ok(file),
+            None => Ok(()),
         }
     }
 
