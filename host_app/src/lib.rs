@@ -3,10 +3,12 @@
 //! The host runs the task-space half of the controller, supervises the driver
 //! nodes over CAN and shows the rig in a desktop GUI: the CAN tools (decoding
 //! candump captures, the bus load), the controller, the session and the
-//! runner, the GUI's control loop (`live`) and the GUI (`gui`).
+//! runner, robustness campaigns over drawn plants (`campaign`), the GUI's
+//! control loop (`live`) and the GUI (`gui`).
 
 pub mod busload_report;
 pub mod calibrate;
+pub mod campaign;
 pub mod candump;
 pub mod control;
 pub mod decode;

@@ -7,7 +7,6 @@ use anyhow::Context as _;
 use clap::{Parser, Subcommand};
 use pamrig::busload_report::{self, BusSetup};
 use pamrig::decode::{self, Format};
-use pamrig::runner::Settle;
 
 /// pamrig: host of a parallel manipulator driven by three pneumatic muscles.
 #[derive(Parser, Debug)]
@@ -28,6 +27,9 @@ enum Command {
     /// ramps, fit each muscle's force, the friction and the gravity torque
     /// from the measured lengths and pressures, write a nominal-model file.
     Calibrate(pamrig_calibrate_args::CalibrateArgs),
+    /// Run a robustness campaign: N plants drawn from a spread file around
+    /// a base plant, each controller on each, in parallel; or merge shards.
+    Campaign(pamrig_campaign_args::CampaignArgs),
     /// Decode candump output (log form `candump -L` or the default form) read
     /// from stdin, one message per line. Bad lines are reported and skipped.
     Decode {
@@ -74,18 +76,8 @@ struct RunArgs {
     /// Controller.
     #[arg(long, value_enum, default_value = "diarc")]
     controller: ControllerArg,
-    /// Trajectory.
-    #[arg(long, value_enum, default_value = "sine")]
-    trajectory: TrajectoryArg,
-    /// Amplitudes about x and y, degrees (sine; the step's target).
-    #[arg(long, value_name = "X,Y", value_delimiter = ',', default_values_t = [3.0, 5.0])]
-    amp_deg: Vec<f64>,
-    /// Period of the sine, s.
-    #[arg(long, default_value_t = 15.0)]
-    period_s: f64,
-    /// Length of the run, s.
-    #[arg(long, default_value_t = 60.0)]
-    duration_s: f64,
+    #[command(flatten)]
+    trajectory: trajectory_args::TrajectoryArgs,
     /// Run against nodes on this SocketCAN interface instead of the built-in rig.
     #[arg(long, value_name = "IFACE")]
     can: Option<String>,
@@ -123,17 +115,6 @@ struct RunArgs {
     /// Record the CAN traffic to an MCAP file.
     #[arg(long, value_name = "FILE.mcap")]
     log: Option<std::path::PathBuf>,
-    /// Hold the trajectory's first posture at least this long before it
-    /// starts (not counted in the indexes), s.
-    #[arg(long, default_value_t = Settle::default().min_s)]
-    settle_s: f64,
-    /// Then hold it until both axes' error stays within this for 1 s,
-    /// degrees (0: hold exactly --settle-s).
-    #[arg(long, value_name = "DEG", default_value_t = Settle::default().tolerance_deg)]
-    settle_tolerance_deg: f64,
-    /// But never longer than this, s (the run then reports `settled: false`).
-    #[arg(long, value_name = "S", default_value_t = Settle::default().max_s)]
-    settle_max_s: f64,
     /// Print one JSON object instead of the table.
     #[arg(long)]
     json: bool,
@@ -151,15 +132,10 @@ enum ControllerArg {
     Darc,
 }
 
-#[derive(clap::ValueEnum, Clone, Copy, Debug)]
-enum TrajectoryArg {
-    Sine,
-    Step,
-    Varying,
-}
-
 mod pamrig_calibrate_args;
+mod pamrig_campaign_args;
 mod pamrig_gui_args;
+mod trajectory_args;
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
@@ -188,6 +164,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Some(Command::Gui(args)) => pamrig_gui_args::run(args),
         Some(Command::Run(args)) => run_experiment(args, stdout),
         Some(Command::Calibrate(args)) => pamrig_calibrate_args::run(args, stdout),
+        Some(Command::Campaign(args)) => pamrig_campaign_args::run(args, stdout),
         Some(Command::Report(args)) => Ok(pamrig::report::run(&args, BufWriter::new(stdout))?),
         Some(Command::Replay(args)) => {
             let summary = pamrig::replay::run(&args, BufWriter::new(stdout))?;
@@ -246,7 +223,6 @@ fn run(cli: Cli) -> anyhow::Result<()> {
 
 fn run_experiment(args: RunArgs, mut out: impl Write) -> anyhow::Result<()> {
     use pamrig::control::config::{ControllerConfig, ControllerKind, ForeignPolicy};
-    use pamrig::control::trajectory::Trajectory;
     use pamrig::record::{RecordMode, RecordOptions, Recorder};
     use pamrig::runner::{RunSpec, metadata, run_on};
     use pamrig::session::BuiltinRig;
@@ -297,54 +273,24 @@ fn run_experiment(args: RunArgs, mut out: impl Write) -> anyhow::Result<()> {
         Some(ForeignArg::Stop) => config.supervision.foreign_frames = ForeignPolicy::Stop,
         None => {}
     }
-    let [ax, ay] = match args.amp_deg.as_slice() {
-        [x, y] => [x.to_radians(), y.to_radians()],
-        other => anyhow::bail!("--amp-deg takes two values X,Y, got {other:?}"),
-    };
-    let trajectory = match args.trajectory {
-        TrajectoryArg::Sine => Trajectory::Sine {
-            amplitude_rad: [ax, ay],
-            period_s: args.period_s,
-            phase_rad: [0.0, 0.0],
-        },
-        TrajectoryArg::Step => Trajectory::SmoothStep {
-            from_rad: [0.0, 0.0],
-            to_rad: [ax, ay],
-            start_s: 1.0,
-            duration_s: 3.0,
-        },
-        TrajectoryArg::Varying => Trajectory::paper_varying(),
-    };
+    let trajectory = args.trajectory.trajectory()?;
     let controller = match args.controller {
         ControllerArg::Diarc => ControllerKind::Diarc,
         ControllerArg::Darc => ControllerKind::Darc,
     };
-    if !(args.duration_s.is_finite() && args.duration_s > 0.0) {
-        anyhow::bail!("--duration-s must be positive, got {}", args.duration_s);
-    }
+    let duration_s = args.trajectory.duration_s()?;
     if !(args.sync_period_ms.is_finite() && (0.5..=100.0).contains(&args.sync_period_ms)) {
         anyhow::bail!(
             "--sync-period-ms must be in [0.5, 100], got {}",
             args.sync_period_ms
         );
     }
-    let settle = Settle {
-        min_s: args.settle_s,
-        tolerance_deg: args.settle_tolerance_deg,
-        max_s: args.settle_max_s.max(args.settle_s),
-        ..Settle::default()
-    };
-    if !(args.settle_s.is_finite() && args.settle_s >= 0.0) {
-        anyhow::bail!("--settle-s must be zero or positive, got {}", args.settle_s);
-    }
-    settle
-        .validate()
-        .map_err(|e| anyhow::anyhow!("--settle-tolerance-deg/--settle-max-s: {e}"))?;
+    let settle = args.trajectory.settle()?;
     let spec = RunSpec {
         controller,
         config,
         trajectory,
-        duration_s: args.duration_s,
+        duration_s,
         plant,
         nominal,
         sync_period_s: args.sync_period_ms * 1e-3,
@@ -352,7 +298,7 @@ fn run_experiment(args: RunArgs, mut out: impl Write) -> anyhow::Result<()> {
         trace_every: 0,
         settle,
     };
-    let bar = (args.duration_s > 5.0).then(|| {
+    let bar = (duration_s > 5.0).then(|| {
         let bar = indicatif::ProgressBar::new(1000);
         bar.set_style(
             indicatif::ProgressStyle::with_template("{msg} [{bar:40}] {percent}% ({eta})")

@@ -356,7 +356,7 @@ fn default_out_dir(file: &Path) -> PathBuf {
     file.with_file_name(format!("{stem}-report"))
 }
 
-mod figures {
+pub(crate) mod figures {
     //! The figures, drawn with plotters.
 
     use std::path::{Path, PathBuf};
@@ -372,7 +372,7 @@ mod figures {
     /// Longest series drawn; longer ones are thinned by a stride.
     const MAX_POINTS: usize = 6000;
     const SIZE_PX: (u32, u32) = (1200, 800);
-    const COLORS: [RGBColor; 8] = [
+    pub(crate) const COLORS: [RGBColor; 8] = [
         RGBColor(31, 119, 180),
         RGBColor(214, 39, 40),
         RGBColor(44, 160, 44),
@@ -385,10 +385,10 @@ mod figures {
 
     /// The figures' font when no `--font` is given: egui's own sans-serif
     /// (Ubuntu Light), built into the binary, so a report needs no system font.
-    pub(super) const BUILTIN_FONT: &[u8] = epaint_default_fonts::UBUNTU_LIGHT;
+    pub(crate) const BUILTIN_FONT: &[u8] = epaint_default_fonts::UBUNTU_LIGHT;
     /// Most tick labels on an axis (plotters' default is 11 on y, 10 on x).
-    const Y_TICKS: usize = 11;
-    const X_TICKS: usize = 10;
+    pub(crate) const Y_TICKS: usize = 11;
+    pub(crate) const X_TICKS: usize = 10;
 
     pub(super) struct Series {
         pub(super) name: String,
@@ -409,7 +409,7 @@ mod figures {
     }
 
     /// Registers the font once per process; plotters keeps it for the process's life.
-    fn ensure_font(font: Option<&Path>) -> Result<(), ReportError> {
+    pub(crate) fn ensure_font(font: Option<&Path>) -> Result<(), ReportError> {
         static REGISTERED: OnceLock<Result<(), String>> = OnceLock::new();
         REGISTERED
             .get_or_init(|| {
@@ -625,7 +625,7 @@ mod figures {
         ]
     }
 
-    pub(super) fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    pub(crate) fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
         let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
             (lo.min(v), hi.max(v))
         });
@@ -645,7 +645,7 @@ mod figures {
 
     /// The step between the ticks plotters puts on `range` with at most
     /// `max_ticks` of them: the labels' precision follows it.
-    fn tick_step(range: (f64, f64), max_ticks: usize) -> f64 {
+    pub(crate) fn tick_step(range: (f64, f64), max_ticks: usize) -> f64 {
         let ticks = RangedCoordf64::from(range.0..range.1).key_points(max_ticks);
         match ticks.as_slice() {
             [a, b, ..] => b - a,
