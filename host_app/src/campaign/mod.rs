@@ -253,7 +253,7 @@ impl CampaignSpec {
         RunSpec {
             controller,
             config: self.config.clone(),
-            trajectory: self.trajectory.clone(),
+            trajectory: self.trajectory,
             duration_s: self.duration_s,
             plant,
             nominal: self.nominal.clone(),

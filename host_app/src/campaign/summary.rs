@@ -143,7 +143,13 @@ impl Summary {
 
     /// A text table: one row per index, median / p90 / worst (plant) per controller.
     pub fn table(&self) -> String {
-        let names: Vec<&String> = self.controllers.keys().collect();
+        // In the campaign's order (`--controllers`), not the map's.
+        let names: Vec<&String> = self
+            .identity
+            .controllers
+            .iter()
+            .filter_map(|c| self.controllers.get_key_value(c.name()).map(|(k, _)| k))
+            .collect();
         let mut s = format!("{:<12}", "index");
         for n in &names {
             s += &format!(" {:>34}", format!("{n}: median / p90 / worst (k)"));
@@ -165,7 +171,8 @@ impl Summary {
             }
             s.push('\n');
         }
-        for (n, c) in &self.controllers {
+        for n in names {
+            let c = &self.controllers[n];
             s += &format!(
                 "{n}: {} runs, {} completed, aborted {:?}, could not run {:?}, faulted {:?}, not settled {:?}\n",
                 c.runs, c.completed, c.aborted_k, c.error_k, c.faulted_k, c.unsettled_k
