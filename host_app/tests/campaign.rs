@@ -150,6 +150,15 @@ fn twenty_plants_give_one_summary_with_one_job_two_jobs_and_two_shards_merged() 
         again.to_str().unwrap(),
     ]);
     assert!(e.contains("20 runs are in no shard, first plant 10"), "{e}");
+    let e = refused(&[
+        "campaign",
+        "merge",
+        s0.to_str().unwrap(),
+        s1.to_str().unwrap(),
+        "--out",
+        s1.to_str().unwrap(),
+    ]);
+    assert!(e.contains("is one of the shards"), "{e}");
     // A folder that already holds results is not overwritten.
     let e = refused(&[
         "campaign",

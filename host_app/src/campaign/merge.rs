@@ -58,6 +58,9 @@ pub enum MergeError {
         /// Its controller.
         controller: &'static str,
     },
+    /// The output folder is one of the shards.
+    #[error("--out {0} is one of the shards: merge into another folder")]
+    OutIsShard(PathBuf),
     /// A result is of a plant or controller outside the campaign.
     #[error("{dir}: plant {k} under {controller} is not part of the campaign")]
     Outside {
@@ -153,6 +156,13 @@ pub fn merge(dirs: &[PathBuf]) -> Result<(CampaignFile, Vec<PlantResult>), Merge
 /// Merges `dirs` and writes the whole campaign's `campaign.json`,
 /// `results.jsonl` and `summary.json` into `out`.
 pub fn merge_into(dirs: &[PathBuf], out: &Path) -> Result<Summary, MergeError> {
+    if let Ok(out_dir) = out.canonicalize()
+        && dirs
+            .iter()
+            .any(|d| d.canonicalize().is_ok_and(|d| d == out_dir))
+    {
+        return Err(MergeError::OutIsShard(out.to_owned()));
+    }
     let (file, results) = merge(dirs)?;
     let summary = summarise(&file.identity, &results);
     write_whole(out, &file, &results, &summary)?;
