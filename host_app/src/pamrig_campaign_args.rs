@@ -151,9 +151,11 @@ pub(crate) fn run(args: CampaignArgs, out: impl Write) -> anyhow::Result<()> {
             );
         }
         let drawn = spread.draw(&base, seed, k)?;
+        let hash = pamrig_sim::spread::content_hash;
         let text = format!(
-            "# Plant {k} of the campaign with seed {seed}, spread {}.\n{}",
-            pamrig_sim::spread::content_hash(&spread.to_toml()?),
+            "# Plant {k} of the campaign with seed {seed}, spread {}, base plant {}.\n{}",
+            hash(&spread.to_toml()?),
+            hash(&base.to_toml()?),
             drawn.plant.to_toml()?
         );
         return write_plant(&text, k, args.out.as_deref(), out);

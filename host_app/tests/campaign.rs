@@ -341,14 +341,28 @@ fn a_plant_whose_run_faults_is_a_result_with_its_fault() {
 
 #[test]
 fn only_k_writes_the_plant_the_campaign_draws_for_k() {
-    let out = ok(&["campaign", "--plants", "8", "--seed", "9", "--only", "6"]);
-    let text = String::from_utf8(out.stdout).unwrap();
-    let written = PlantFile::from_toml(&text, "stdout").unwrap();
     let spread = SpreadFile::default_spread().unwrap();
     let base = PlantFile::default_plant().unwrap();
-    assert_eq!(written, spread.draw(&base, 9, 6).unwrap().plant);
-    assert_eq!(written.nominal, base.nominal);
-    assert_ne!(written.truth, base.truth);
+    for k in 0..8u64 {
+        let out = ok(&[
+            "campaign",
+            "--plants",
+            "8",
+            "--seed",
+            "9",
+            "--only",
+            &k.to_string(),
+        ]);
+        let text = String::from_utf8(out.stdout).unwrap();
+        let written = PlantFile::from_toml(&text, "stdout").unwrap();
+        assert_eq!(
+            written,
+            spread.draw(&base, 9, k).unwrap().plant,
+            "plant {k}"
+        );
+        assert_eq!(written.nominal, base.nominal);
+        assert_ne!(written.truth, base.truth);
+    }
     let e = refused(&["campaign", "--plants", "8", "--seed", "9", "--only", "8"]);
     assert!(e.contains("--only 8"), "{e}");
 }

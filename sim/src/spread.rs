@@ -300,7 +300,9 @@ impl SpreadFile {
     pub fn draw(&self, base: &PlantFile, seed: u64, k: u64) -> Result<DrawnPlant, SpreadError> {
         let mut rng = stream(seed, k);
         let mut plant = base.clone();
-        plant.seed = rng.next_u64();
+        // 63 bits: TOML integers are signed 64-bit, and other readers of a
+        // written plant file (`--only K`) refuse larger ones.
+        plant.seed = rng.next_u64() >> 1;
         let mut values = Vec::new();
         let mut take = |key: String, [lo, hi]: Range, rng: &mut ChaCha8Rng| {
             let u = (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
@@ -430,6 +432,20 @@ mod tests {
                 let [lo, hi] = ranges[plain];
                 assert!((lo..=hi).contains(v), "{key} = {v} outside [{lo}, {hi}]");
             }
+        }
+    }
+
+    #[test]
+    fn a_drawn_plant_reads_back_from_its_file_unchanged() {
+        let spread = SpreadFile::default_spread().unwrap();
+        for k in 0..64 {
+            let plant = spread.draw(&base(), 1, k).unwrap().plant;
+            let text = plant.to_toml().unwrap();
+            assert_eq!(
+                PlantFile::from_toml(&text, "drawn").unwrap(),
+                plant,
+                "plant {k}"
+            );
         }
     }
 
