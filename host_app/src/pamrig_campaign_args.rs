@@ -35,7 +35,7 @@ pub(crate) struct CampaignArgs {
     #[arg(long, value_name = "FILE")]
     base: Option<PathBuf>,
     /// Spread file: the ranges of the drawn truth values [default:
-    /// sim/plants/spread.toml, built in].
+    /// sim/spreads/default.toml, built in].
     #[arg(long, value_name = "FILE")]
     spread: Option<PathBuf>,
     /// Controllers run on every plant.

@@ -1,6 +1,6 @@
 //! Spread files: the ranges a campaign draws its truth plants from, and the draw.
 //!
-//! A spread file (TOML, `sim/plants/spread.toml` the default) names a range
+//! A spread file (TOML, `sim/spreads/default.toml` the default) names a range
 //! `[low, high]` for each truth value a campaign varies. Plant `k` of a
 //! campaign with seed `S` is a pure function of `(S, k)`: a ChaCha8 stream
 //! seeded from both draws the plant's noise seed, then every value in a
@@ -13,8 +13,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::params::{PlantFile, PlantFileError};
 
-/// The default spread file, shipped as `sim/plants/spread.toml`.
-pub const DEFAULT_SPREAD_TOML: &str = include_str!("../plants/spread.toml");
+/// The default spread file, shipped as `sim/spreads/default.toml`.
+pub const DEFAULT_SPREAD_TOML: &str = include_str!("../spreads/default.toml");
 
 /// A range `[low, high]` of a drawn value.
 pub type Range = [f64; 2];
@@ -174,7 +174,7 @@ impl SpreadFile {
 
     /// The default spread.
     pub fn default_spread() -> Result<Self, SpreadError> {
-        Self::from_toml(DEFAULT_SPREAD_TOML, "sim/plants/spread.toml")
+        Self::from_toml(DEFAULT_SPREAD_TOML, "sim/spreads/default.toml")
     }
 
     /// Serialises the spread back to TOML (its canonical form: comments
