@@ -16,7 +16,7 @@ use std::path::PathBuf;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::{self, Receiver, Sender, SyncSender, TryRecvError, TrySendError};
 use std::sync::{Arc, Mutex, PoisonError};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use nalgebra::{Vector2, Vector3};
 use pamrig_protocol::{NmtState, NodeSample, StatusFlags};
@@ -33,6 +33,7 @@ use crate::control::trajectory::{Reference, Trajectory};
 use crate::control::workspace::Workspace;
 use crate::fault_log::CountedFault;
 use crate::nominal_file::NominalFile;
+use crate::pacing::{Pacer, SyncTimingReport};
 use crate::record::{LogClock, RecordHandle, Recorder};
 use crate::runner::{Settle, SettleClock};
 use crate::session::{
@@ -238,6 +239,8 @@ pub struct Snapshot {
     pub rows_dropped: u64,
     /// Cycles run by the loop.
     pub cycles: u64,
+    /// How SYNC kept its time on the wall clock (`None` in lockstep).
+    pub sync_timing: Option<SyncTimingReport>,
 }
 
 /// The GUI's end: send commands, drain rows, read the snapshot.
@@ -443,7 +446,10 @@ impl LiveLoop {
     /// an error here, with the reason.
     pub fn open(options: &LiveOptions) -> Result<(LiveLoop, LiveHandle), SessionError> {
         let link: Box<dyn Link> = match &options.source {
-            Source::Builtin => Box::new(BuiltinRig::new(&options.plant, SYNC_PERIOD_S)),
+            // The GUI's rig runs in real time, paced like an interface.
+            Source::Builtin => Box::new(BuiltinRig::new(&options.plant, SYNC_PERIOD_S).paced(
+                Pacer::new(Duration::from_secs_f64(SYNC_PERIOD_S), Duration::ZERO),
+            )),
             Source::Can(iface) => Box::new(CanLink::open(iface, SYNC_PERIOD_S, Pacing::Realtime)?),
         };
         Ok(Self::on_link(link, options))
@@ -723,6 +729,8 @@ impl LiveLoop {
         let frames: FrameTap = Box::new(move |dir, t_s, frame| {
             handle.frame(clock.stamp(t_s), dir, &iface, frame);
         });
+        // The recording's release errors start with its first cycle.
+        self.session.take_release_errors_us();
         self.recorder = Some(recording);
         self.recording = Some(path);
         self.session
@@ -809,7 +817,7 @@ impl LiveLoop {
             crate::runner::record_cycle(
                 &rec.handle,
                 rec.stamp(cycle.t_s),
-                &self.session,
+                &mut self.session,
                 self.cycles,
                 t_run,
                 !settling,
@@ -984,6 +992,7 @@ impl LiveLoop {
             recording: self.recording.clone(),
             rows_dropped: self.rows_dropped,
             cycles: self.cycles,
+            sync_timing: s.sync_timing(),
         }
     }
 }
@@ -1027,6 +1036,7 @@ fn empty_snapshot(config: &ControllerConfig) -> Snapshot {
         recording: None,
         rows_dropped: 0,
         cycles: 0,
+        sync_timing: None,
     }
 }
 
@@ -1057,24 +1067,20 @@ impl Drop for LiveThread {
     }
 }
 
-/// Runs `live` on its own thread. On the built-in rig each cycle waits
-/// until simulated time has caught up with the wall clock (a rig that falls
-/// more than 0.25 s behind starts counting again from now, rather than
-/// racing to catch up); an interface paces itself. `on_cycle` is called
-/// after every step (the GUI asks for a repaint there). A link error is
-/// shown in the snapshot and the loop tries again 0.1 s later.
+/// Runs `live` on its own thread. The link paces SYNC on the wall clock
+/// (the built-in rig opened by [`LiveLoop::open`] as an interface does:
+/// absolute deadlines, [`Pacer`]). `on_cycle` is called after every eighth
+/// step (the GUI asks for a repaint there). A link error is shown in the
+/// snapshot and the loop tries again 0.1 s later.
 pub fn spawn(
     mut live: LiveLoop,
     handle: &LiveHandle,
     on_cycle: impl Fn() + Send + 'static,
 ) -> std::io::Result<LiveThread> {
     let stop = handle.commands.clone();
-    let builtin = live.builtin;
     let join = std::thread::Builder::new()
         .name("pamrig-control".to_owned())
         .spawn(move || {
-            let mut wall0 = Instant::now();
-            let mut sim0 = live.time_s();
             let mut n = 0u64;
             while !live.is_shut_down() {
                 if let Err(e) = live.step() {
@@ -1085,15 +1091,6 @@ pub fn spawn(
                 n += 1;
                 if n.is_multiple_of(8) {
                     on_cycle();
-                }
-                if builtin {
-                    let ahead = (live.time_s() - sim0) - wall0.elapsed().as_secs_f64();
-                    if ahead > 0.0 {
-                        std::thread::sleep(Duration::from_secs_f64(ahead));
-                    } else if ahead < -0.25 {
-                        wall0 = Instant::now();
-                        sim0 = live.time_s();
-                    }
                 }
             }
             on_cycle();

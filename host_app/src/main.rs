@@ -85,10 +85,24 @@ struct RunArgs {
     /// Run against nodes on this SocketCAN interface instead of the built-in rig.
     #[arg(long, value_name = "IFACE")]
     can: Option<String>,
-    /// With --can: send SYNC on the wall clock (real time) instead of in
-    /// lockstep with a simulated rig on the interface.
-    #[arg(long, requires = "can")]
+    /// Send SYNC on the wall clock (real time, on absolute deadlines)
+    /// instead of in lockstep: with --can for real nodes; on the built-in
+    /// rig the simulated rig then runs one period per SYNC of the wall clock.
+    #[arg(long)]
     realtime: bool,
+    /// With --realtime: busy-wait the last US microseconds before each
+    /// SYNC instead of sleeping through them (costs a core; 0: off).
+    #[arg(long, default_value_t = 0, value_name = "US", requires = "realtime")]
+    spin_us: u64,
+    /// With --realtime: run the control thread under SCHED_FIFO at this
+    /// priority (1-99) with the process's memory locked (needs CAP_SYS_NICE
+    /// and CAP_IPC_LOCK, or rtprio and memlock limits).
+    #[arg(long, value_name = "N", requires = "realtime",
+          value_parser = clap::value_parser!(u8).range(1..=99))]
+    rt_priority: Option<u8>,
+    /// With --realtime: pin the control thread to this CPU.
+    #[arg(long, value_name = "K", requires = "realtime")]
+    cpu: Option<usize>,
     /// SYNC period, ms (the rig on the other side of --can must use the same).
     #[arg(long, default_value_t = 2.0, value_name = "MS")]
     sync_period_ms: f64,
@@ -228,7 +242,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
 
 fn run_experiment(args: RunArgs, mut out: impl Write) -> anyhow::Result<()> {
     use pamrig::control::config::{ControllerConfig, ControllerKind, ForeignPolicy};
+    use pamrig::pacing::Pacer;
     use pamrig::record::{RecordMode, RecordOptions, Recorder};
+    use pamrig::rt::RtOptions;
     use pamrig::runner::{RunSpec, metadata, run_on};
     use pamrig::session::BuiltinRig;
     use pamrig::session::{CanLink, Pacing};
@@ -324,13 +340,14 @@ fn run_experiment(args: RunArgs, mut out: impl Write) -> anyhow::Result<()> {
         .plant
         .as_ref()
         .map_or_else(|| "default".to_owned(), |p| p.display().to_string());
-    // In lockstep (the built-in rig, or `--can` without `--realtime`) simulated time
-    // waits for the recorder, so nothing is dropped; in real time a full queue drops.
-    let mode = if args.can.is_some() && args.realtime {
+    // In lockstep simulated time waits for the recorder, so nothing is
+    // dropped; in real time (either link) a full queue drops.
+    let mode = if args.realtime {
         RecordMode::Realtime
     } else {
         RecordMode::Lossless
     };
+    let log_is_new = args.log.as_ref().is_some_and(|p| !p.exists());
     let recorder = match &args.log {
         Some(path) => Some(
             Recorder::create_with(
@@ -342,7 +359,11 @@ fn run_experiment(args: RunArgs, mut out: impl Write) -> anyhow::Result<()> {
         ),
         None => None,
     };
+    let spin = std::time::Duration::from_micros(args.spin_us);
     let link: Box<dyn pamrig::session::Link> = match &args.can {
+        None if args.realtime => Box::new(BuiltinRig::new(&spec.plant, spec.sync_period_s).paced(
+            Pacer::new(std::time::Duration::from_secs_f64(spec.sync_period_s), spin),
+        )),
         None => Box::new(BuiltinRig::new(&spec.plant, spec.sync_period_s)),
         Some(iface) => {
             let pacing = if args.realtime {
@@ -352,7 +373,27 @@ fn run_experiment(args: RunArgs, mut out: impl Write) -> anyhow::Result<()> {
                     timeout: std::time::Duration::from_secs(1),
                 }
             };
-            Box::new(CanLink::open(iface, spec.sync_period_s, pacing)?)
+            Box::new(CanLink::open(iface, spec.sync_period_s, pacing)?.with_spin(spin))
+        }
+    };
+    // The recorder's writer thread is running already and keeps the normal
+    // scheduling; the settings apply to this thread, which runs the loop.
+    let rt = match (RtOptions {
+        priority: args.rt_priority,
+        cpu: args.cpu,
+    })
+    .apply()
+    {
+        Ok(rt) => rt,
+        Err(e) => {
+            // Nothing ran: a log file this run created holds nothing.
+            if let Some(r) = recorder {
+                let _ = r.finish();
+                if let (Some(path), true) = (&args.log, log_is_new) {
+                    let _ = std::fs::remove_file(path);
+                }
+            }
+            return Err(e.into());
         }
     };
     let result = run_on(
@@ -392,6 +433,12 @@ fn run_experiment(args: RunArgs, mut out: impl Write) -> anyhow::Result<()> {
             "sim_speed_x": result.sim_speed_x,
             "settle_s": result.settle_s,
             "settled": result.settled,
+            "realtime": args.realtime,
+            "sync_jitter_us": result.sync_timing.map(|t| t.sync_jitter_us),
+            "overruns": result.sync_timing.map(|t| t.overruns),
+            "max_sync_gap_us": result.sync_timing.map(|t| t.max_sync_gap_us),
+            "sync_timing": result.sync_timing,
+            "rt": rt,
             "beta_t_names": pamrig::control::parameters::BETA_NAMES,
             "beta_t_units": pamrig::control::parameters::BETA_UNITS,
             "beta_t_final": result.beta.last,
@@ -421,6 +468,9 @@ fn run_experiment(args: RunArgs, mut out: impl Write) -> anyhow::Result<()> {
             }
         )?;
         write!(out, "{}", i.table())?;
+        if let Some(t) = &result.sync_timing {
+            writeln!(out, "{}", t.summary())?;
+        }
         writeln!(
             out,
             "max pressure {:.1} kPa, {} missed samples, {} foreign frames",

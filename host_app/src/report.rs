@@ -103,6 +103,9 @@ pub struct Recording {
     pub truncation: Option<String>,
     /// The last `/bus` message.
     pub last_bus: Option<BusStatus>,
+    /// Every SYNC release error `/bus` carries, µs, in order (empty for a
+    /// run in lockstep).
+    pub sync_release_us: Vec<f32>,
     /// The nodes' faults of `/nodes` ("node N: …"), counted: one count per
     /// cycle in which the fault was active, with its first and last time
     /// (`t_s` of the trajectory).
@@ -135,8 +138,9 @@ impl Recording {
                     rec.messages.estimates += 1;
                     rec.estimates.push(e);
                 }
-                Entry::Bus(_, b) => {
+                Entry::Bus(_, mut b) => {
                     rec.messages.bus += 1;
+                    rec.sync_release_us.append(&mut b.sync_release_us);
                     rec.last_bus = Some(b);
                 }
                 Entry::Recorder(_, s) => {
@@ -272,6 +276,7 @@ pub fn run(args: &ReportArgs, mut out: impl Write) -> Result<(), ReportError> {
             "faults": rec.faults.entries(),
             "foreign_frames": rec.last_bus.as_ref().map(|b| b.foreign_frames),
             "foreign_by_id": rec.last_bus.as_ref().map(|b| &b.foreign_by_id),
+            "sync_timing": rec.last_bus.as_ref().and_then(|b| b.sync_timing),
             "figures": figures,
         });
         writeln!(out, "{v}").map_err(io)?;
@@ -317,6 +322,9 @@ pub fn run(args: &ReportArgs, mut out: impl Write) -> Result<(), ReportError> {
             .map_err(io)?;
         }
         write!(out, "{}", i.table()).map_err(io)?;
+        if let Some(t) = rec.last_bus.as_ref().and_then(|b| b.sync_timing) {
+            writeln!(out, "{}", t.summary()).map_err(io)?;
+        }
         if let Some(b) = &rec.last_bus
             && b.foreign_frames > 0
         {
@@ -366,7 +374,7 @@ pub(crate) mod figures {
     use plotters::coord::types::RangedCoordf64;
     use plotters::prelude::*;
 
-    use super::{HashMap, Recording, ReportError};
+    use super::{BTreeMap, HashMap, Recording, ReportError};
     use crate::control::parameters::{BETA_NAMES, BETA_UNITS};
 
     /// Longest series drawn; longer ones are thinned by a stride.
@@ -752,7 +760,136 @@ pub(crate) mod figures {
             written.push(png);
             written.push(svg);
         }
+        if !rec.sync_release_us.is_empty() {
+            let timing = rec.last_bus.as_ref().and_then(|b| b.sync_timing);
+            let hist = SyncHistogram::of(&rec.sync_release_us);
+            for path in [dir.join("sync_jitter.png"), dir.join("sync_jitter.svg")] {
+                let drawn = if path.extension().is_some_and(|e| e == "png") {
+                    draw_sync_histogram(
+                        &BitMapBackend::new(&path, SIZE_PX).into_drawing_area(),
+                        &hist,
+                        timing.as_ref(),
+                    )
+                    .map_err(|e| e.to_string())
+                } else {
+                    draw_sync_histogram(
+                        &SVGBackend::new(&path, SIZE_PX).into_drawing_area(),
+                        &hist,
+                        timing.as_ref(),
+                    )
+                    .map_err(|e| e.to_string())
+                };
+                drawn.map_err(|reason| ReportError::Figure {
+                    path: path.clone(),
+                    reason,
+                })?;
+                written.push(path);
+            }
+        }
         Ok(written)
+    }
+
+    /// SYNC release errors counted in bins of a tenth of a decade.
+    pub(super) struct SyncHistogram {
+        /// (lower edge, upper edge, count), µs, of the bins that hold any.
+        pub(super) bins: Vec<(f64, f64, u64)>,
+        pub(super) total: u64,
+    }
+
+    /// Bins per decade of the release-error histogram.
+    const BINS_PER_DECADE: f64 = 10.0;
+
+    impl SyncHistogram {
+        /// Errors below 1 µs count in the first bin (1 µs).
+        pub(super) fn of(errors_us: &[f32]) -> Self {
+            let mut counts = BTreeMap::<i32, u64>::new();
+            for &e in errors_us {
+                let e = f64::from(e);
+                // NaN and anything below 1 µs fall into the first bin.
+                let k = if e > 1.0 {
+                    (e.log10() * BINS_PER_DECADE).floor() as i32
+                } else {
+                    0
+                };
+                *counts.entry(k).or_default() += 1;
+            }
+            let edge = |k: i32| 10f64.powf(f64::from(k) / BINS_PER_DECADE);
+            Self {
+                bins: counts
+                    .into_iter()
+                    .map(|(k, n)| (edge(k), edge(k + 1), n))
+                    .collect(),
+                total: errors_us.len() as u64,
+            }
+        }
+    }
+
+    fn draw_sync_histogram<DB: DrawingBackend>(
+        root: &DrawingArea<DB, Shift>,
+        hist: &SyncHistogram,
+        timing: Option<&crate::pacing::SyncTimingReport>,
+    ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+        root.fill(&WHITE)?;
+        let title = match timing {
+            Some(t) => format!(
+                "SYNC release error, {} SYNCs: p50 {:.0} µs, p99 {:.0} µs, p99.9 {:.0} µs, max {:.0} µs, {} overruns",
+                hist.total,
+                t.sync_jitter_us.p50,
+                t.sync_jitter_us.p99,
+                t.sync_jitter_us.p999,
+                t.sync_jitter_us.max,
+                t.overruns
+            ),
+            None => format!("SYNC release error, {} SYNCs", hist.total),
+        };
+        let root = root.titled(&title, ("sans-serif", 20))?;
+        let period_us = timing.map_or(2000.0, |t| t.period_us);
+        let x_hi = hist.bins.last().map_or(10.0, |b| b.1).max(period_us * 1.5);
+        let y_hi = hist.bins.iter().map(|b| b.2).max().unwrap_or(1) as f64 * 2.0;
+        let mut chart = ChartBuilder::on(&root)
+            .margin(16)
+            .x_label_area_size(40)
+            .y_label_area_size(70)
+            .build_cartesian_2d((1.0..x_hi).log_scale(), (0.8..y_hi).log_scale())?;
+        chart
+            .configure_mesh()
+            .x_desc("release error, actual − ideal (µs)")
+            .y_desc("SYNCs")
+            .x_label_formatter(&|x| format!("{x:.0}"))
+            .y_label_formatter(&|y| format!("{y:.0}"))
+            .label_style(("sans-serif", 13))
+            .light_line_style(WHITE.mix(0.0))
+            .draw()?;
+        let bar = COLORS[0];
+        chart
+            .draw_series(
+                hist.bins
+                    .iter()
+                    .map(|&(lo, hi, n)| Rectangle::new([(lo, 0.8), (hi, n as f64)], bar.filled())),
+            )?
+            .label("SYNCs per bin (10 per decade)")
+            .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 20, y + 5)], bar.filled()));
+        let red = COLORS[1];
+        chart
+            .draw_series(DashedLineSeries::new(
+                [(period_us, 0.8), (period_us, y_hi)],
+                6,
+                4,
+                red.stroke_width(2),
+            ))?
+            .label(format!(
+                "one period ({:.1} ms): later, a slot passes without SYNC",
+                period_us * 1e-3
+            ))
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], red));
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 13))
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()?;
+        root.present()
     }
 }
 

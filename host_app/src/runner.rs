@@ -15,6 +15,7 @@ use crate::control::trajectory::{Reference, Trajectory};
 use crate::control::workspace::{Workspace, WorkspaceError};
 use crate::fault_log::CountedFault;
 use crate::nominal_file::NominalFile;
+use crate::pacing::SyncTimingReport;
 use crate::record::{BusStatus, Estimates, LogClock, NodeStatus, Nodes, Posture, RecordHandle};
 use crate::session::{
     BuiltinRig, FrameTap, Link, Session, SessionError, SessionState, Supervision,
@@ -265,6 +266,9 @@ pub struct RunResult {
     pub settled: bool,
     /// Frames the host sent and received.
     pub frames: u64,
+    /// How SYNC kept its time, when it was paced on the wall clock (`None`
+    /// in lockstep).
+    pub sync_timing: Option<SyncTimingReport>,
     /// Why the run ended before its time, if it did (see `faults`).
     pub aborted: Option<String>,
     /// Trace rows, if asked for.
@@ -513,7 +517,7 @@ pub fn run_on(
             record_cycle(
                 rec,
                 stamp(cycle.t_s),
-                &session,
+                &mut session,
                 k,
                 t,
                 !settling,
@@ -543,6 +547,11 @@ pub fn run_on(
             );
         }
     }
+    // The last `/bus`: the counts and SYNC timing of the whole run.
+    if let Some(rec) = &record {
+        let t = trajectory_k as f64 * spec.sync_period_s;
+        rec.bus(stamp(session.time_s()), bus_status(&mut session, t));
+    }
     let beta = beta_summary(&session, &recent_beta);
     if session.state() == SessionState::Running {
         session.hold();
@@ -569,6 +578,7 @@ pub fn run_on(
         settle_s: settle.cycles as f64 * spec.sync_period_s,
         settled: settled.unwrap_or(false),
         frames: stats.frames_rx + stats.frames_tx,
+        sync_timing: session.sync_timing(),
         aborted,
         trace,
         beta,
@@ -637,7 +647,7 @@ fn beta_summary(session: &Session, recent: &std::collections::VecDeque<[f64; 8]>
 pub(crate) fn record_cycle(
     rec: &RecordHandle,
     log_time_ns: u64,
-    session: &Session,
+    session: &mut Session,
     cycle: u64,
     t_s: f64,
     counted: bool,
@@ -694,20 +704,25 @@ pub(crate) fn record_cycle(
         },
     );
     if cycle.is_multiple_of(50) {
-        let stats = session.stats();
-        rec.bus(
-            log_time_ns,
-            BusStatus {
-                t_s,
-                load_pct: session.link().rig().map_or(f64::NAN, |r| r.load_percent()),
-                frames_rx: stats.frames_rx,
-                frames_tx: stats.frames_tx,
-                rejected_frames: stats.rejected_frames,
-                missed_samples: stats.missed_samples,
-                error_frames: stats.error_frames,
-                foreign_frames: stats.foreign_frames,
-                foreign_by_id: foreign_by_name(session),
-            },
-        );
+        rec.bus(log_time_ns, bus_status(session, t_s));
+    }
+}
+
+/// The session's `/bus` message at `t_s`; takes the SYNC release errors
+/// since the last one.
+pub(crate) fn bus_status(session: &mut Session, t_s: f64) -> BusStatus {
+    let stats = session.stats();
+    BusStatus {
+        t_s,
+        load_pct: session.link().rig().map_or(f64::NAN, |r| r.load_percent()),
+        frames_rx: stats.frames_rx,
+        frames_tx: stats.frames_tx,
+        rejected_frames: stats.rejected_frames,
+        missed_samples: stats.missed_samples,
+        error_frames: stats.error_frames,
+        foreign_frames: stats.foreign_frames,
+        foreign_by_id: foreign_by_name(session),
+        sync_timing: session.sync_timing(),
+        sync_release_us: session.take_release_errors_us(),
     }
 }

@@ -49,6 +49,7 @@ use crate::control::config::ForeignPolicy;
 use crate::control::controller::{ControlOutput, Controller};
 use crate::control::trajectory::Reference;
 use crate::fault_log::{CountedFault, FaultLog};
+use crate::pacing::{Pacer, Release, SyncTiming, SyncTimingReport};
 
 /// The driver nodes' ids, muscle 1..3.
 pub const NODES: [u8; 3] = [1, 2, 3];
@@ -88,8 +89,9 @@ pub trait Link: Send {
     /// Until when the samples of a SYNC sent now are waited for (`None`:
     /// take what is there, the lockstep rig has answered already).
     fn sample_deadline(&self) -> Option<Instant>;
-    /// Waits until the next SYNC is due (real time) or returns at once.
-    fn pace(&mut self);
+    /// Waits until the next SYNC is due and says how its release went
+    /// (real time), or returns `None` at once (lockstep).
+    fn pace(&mut self) -> Option<Release>;
     /// The built-in rig, if this is it.
     fn rig(&self) -> Option<&BuiltinRig> {
         None
@@ -108,6 +110,7 @@ pub struct BuiltinRig {
     meter: BusLoadMeter,
     load_pct: f64,
     load_sampled_s: f64,
+    pacer: Option<Pacer>,
 }
 
 impl BuiltinRig {
@@ -131,7 +134,20 @@ impl BuiltinRig {
             meter,
             load_pct: 0.0,
             load_sampled_s: 0.0,
+            pacer: None,
         }
+    }
+
+    /// The same rig in real time: each SYNC waits for its slot of `pacer`
+    /// on the wall clock, and the rig still runs one period per SYNC.
+    pub fn paced(mut self, pacer: Pacer) -> Self {
+        self.pacer = Some(pacer);
+        self
+    }
+
+    /// Whether SYNC waits for the wall clock ([`BuiltinRig::paced`]).
+    pub fn is_paced(&self) -> bool {
+        self.pacer.is_some()
     }
 
     /// Bus load over the last 100 ms of simulated time, percent of 1 Mbit/s.
@@ -167,7 +183,11 @@ impl BuiltinRig {
 
 impl Link for BuiltinRig {
     fn describe(&self) -> String {
-        "built-in simulated rig".to_owned()
+        if self.pacer.is_some() {
+            "built-in simulated rig (real time)".to_owned()
+        } else {
+            "built-in simulated rig".to_owned()
+        }
     }
 
     fn iface(&self) -> &str {
@@ -204,7 +224,9 @@ impl Link for BuiltinRig {
         None
     }
 
-    fn pace(&mut self) {}
+    fn pace(&mut self) -> Option<Release> {
+        self.pacer.as_mut().map(Pacer::wait)
+    }
 
     fn rig(&self) -> Option<&BuiltinRig> {
         Some(self)
@@ -238,7 +260,7 @@ pub struct CanLink {
     opened: Instant,
     period: Duration,
     pacing: Pacing,
-    next_sync: Instant,
+    pacer: Pacer,
     last_sync: Instant,
     syncs: u64,
 }
@@ -248,16 +270,24 @@ impl CanLink {
     pub fn open(iface: &str, sync_period_s: f64, pacing: Pacing) -> Result<Self, TransportError> {
         let transport = SocketCanTransport::open(iface, false)?;
         let now = Instant::now();
+        let period = Duration::from_secs_f64(sync_period_s.max(1e-4));
         Ok(Self {
             transport,
             iface: iface.to_owned(),
             opened: now,
-            period: Duration::from_secs_f64(sync_period_s.max(1e-4)),
+            period,
             pacing,
-            next_sync: now,
+            pacer: Pacer::new(period, Duration::ZERO),
             last_sync: now,
             syncs: 0,
         })
+    }
+
+    /// In real time, busy-waits the last `spin` before each SYNC's slot
+    /// instead of sleeping through it ([`Pacer::new`]).
+    pub fn with_spin(mut self, spin: Duration) -> Self {
+        self.pacer = Pacer::new(self.period, spin);
+        self
     }
 }
 
@@ -319,15 +349,8 @@ impl Link for CanLink {
         })
     }
 
-    fn pace(&mut self) {
-        if self.pacing == Pacing::Realtime {
-            let now = Instant::now();
-            if self.next_sync > now {
-                std::thread::sleep(self.next_sync - now);
-            }
-            // A late cycle does not make the next ones come faster.
-            self.next_sync = self.next_sync.max(now) + self.period;
-        }
+    fn pace(&mut self) -> Option<Release> {
+        (self.pacing == Pacing::Realtime).then(|| self.pacer.wait())
     }
 }
 
@@ -553,6 +576,7 @@ pub struct Session {
     foreign_new: bool,
     controller: Option<Controller>,
     start_cycle: u64,
+    timing: Option<SyncTiming>,
 }
 
 impl Session {
@@ -574,6 +598,7 @@ impl Session {
             foreign_new: false,
             controller: None,
             start_cycle: 0,
+            timing: None,
         }
     }
 
@@ -605,6 +630,20 @@ impl Session {
     /// Counters.
     pub fn stats(&self) -> SessionStats {
         self.stats
+    }
+
+    /// How SYNC kept its time so far, when the link paces it on the wall
+    /// clock (`None` in lockstep).
+    pub fn sync_timing(&self) -> Option<SyncTimingReport> {
+        self.timing.as_ref().map(SyncTiming::report)
+    }
+
+    /// The SYNC release errors, µs, since the last call (for the recorder).
+    pub fn take_release_errors_us(&mut self) -> Vec<f32> {
+        self.timing
+            .as_mut()
+            .map(SyncTiming::take_recent_errors_us)
+            .unwrap_or_default()
     }
 
     /// Faults and emergencies so far, each counted once, in the order they
@@ -884,7 +923,12 @@ impl Session {
     /// One SYNC cycle. With a run on, the controller follows `reference`;
     /// without a run, or with `reference` `None`, the valves are held closed.
     pub fn cycle(&mut self, reference: Option<&Reference>) -> Result<Cycle, SessionError> {
-        self.link.pace();
+        if let Some(release) = self.link.pace() {
+            let period = Duration::from_secs_f64(self.supervision.sync_period_s.max(1e-6));
+            self.timing
+                .get_or_insert_with(|| SyncTiming::new(period))
+                .record(&release);
+        }
         let sync = self.sync;
         let t_s = self.link.time_s();
         self.send(Message::Sync(sync))?;

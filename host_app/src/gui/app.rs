@@ -180,6 +180,10 @@ impl PamrigApp {
             } else {
                 missed
             });
+            if let Some(t) = &s.sync_timing {
+                ui.separator();
+                sync_timing_label(ui, t);
+            }
             if st.foreign_frames > 0 {
                 ui.separator();
                 let per_id: Vec<String> = s
@@ -656,4 +660,22 @@ pub fn kind_name(kind: ControllerKind) -> &'static str {
         ControllerKind::Diarc => "DIARC",
         ControllerKind::Darc => "DARC",
     }
+}
+
+/// The SYNC timing in the connection bar: p99 and max of the release error,
+/// overruns; amber when a cycle overran or a slot went without SYNC.
+fn sync_timing_label(ui: &mut egui::Ui, t: &crate::pacing::SyncTimingReport) {
+    let j = &t.sync_jitter_us;
+    let text = RichText::new(format!(
+        "SYNC p99 {:.0} µs  max {:.1} ms  overruns {}",
+        j.p99,
+        j.max * 1e-3,
+        t.overruns
+    ));
+    let text = if t.overruns > 0 || t.missed_slots > 0 {
+        text.color(Color32::from_rgb(230, 160, 40))
+    } else {
+        text
+    };
+    ui.label(text).on_hover_text(t.summary());
 }

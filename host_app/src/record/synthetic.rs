@@ -167,6 +167,8 @@ impl SyntheticRig {
                     error_frames: 0,
                     foreign_frames: 0,
                     foreign_by_id: Default::default(),
+                    sync_timing: None,
+                    sync_release_us: Vec::new(),
                 },
             );
         }

@@ -140,6 +140,20 @@ fn every_topic_round_trips_through_a_file() {
         error_frames: 3,
         foreign_frames: 5,
         foreign_by_id: [("SYNC".to_owned(), 4), ("SETPOINT_2".to_owned(), 1)].into(),
+        sync_timing: Some(crate::pacing::SyncTimingReport {
+            syncs: 50,
+            sync_jitter_us: crate::pacing::Percentiles {
+                p50: 48.5,
+                p99: 301.0,
+                p999: 911.0,
+                max: 1204.5,
+            },
+            overruns: 1,
+            max_sync_gap_us: 3_100.0,
+            period_us: 2_000.0,
+            ..Default::default()
+        }),
+        sync_release_us: vec![48.5, 60.25, 1204.5],
     };
     h.posture(2_000, posture.clone());
     h.nodes(2_001, nodes.clone());

@@ -153,6 +153,25 @@ impl Topic {
                         "additionalProperties": uint("frames"),
                         "description": "foreign_frames per identifier, by DBC name",
                     },
+                    "sync_timing": {
+                        "type": ["object", "null"],
+                        "description": "how SYNC kept its time so far on the wall clock (null in lockstep)",
+                        "properties": {
+                            "syncs": uint("SYNCs released"),
+                            "sync_jitter_us": percentiles("SYNC release error (actual - ideal), us"),
+                            "work_us": percentiles("work per cycle (SYNC to the loop ready for the next), us"),
+                            "overruns": uint("cycles whose work took longer than the period"),
+                            "missed_slots": uint("slots that passed with no SYNC"),
+                            "max_sync_gap_us": num("longest time between two SYNCs, us"),
+                            "period_us": num("SYNC period, us"),
+                            "span_us": num("first SYNC to the last, us"),
+                        },
+                    },
+                    "sync_release_us": {
+                        "type": "array",
+                        "items": num("us"),
+                        "description": "release error of every SYNC since the last /bus message, us",
+                    },
                 }),
             ),
             Topic::Recorder => {
@@ -184,6 +203,17 @@ fn num(description: &str) -> serde_json::Value {
 
 fn uint(description: &str) -> serde_json::Value {
     serde_json::json!({"type": "integer", "minimum": 0, "description": description})
+}
+
+fn percentiles(description: &str) -> serde_json::Value {
+    serde_json::json!({
+        "type": "object",
+        "description": description,
+        "properties": {
+            "p50": num("median"), "p99": num("99th percentile"),
+            "p999": num("99.9th percentile"), "max": num("largest"),
+        },
+    })
 }
 
 fn vec_of(n: usize, description: &str) -> serde_json::Value {
@@ -627,6 +657,14 @@ pub struct BusStatus {
     /// The same per identifier, by DBC name ("SYNC", "SETPOINT_2").
     #[serde(default)]
     pub foreign_by_id: std::collections::BTreeMap<String, u64>,
+    /// How SYNC kept its time so far, when it is paced on the wall clock
+    /// (`None` in lockstep and in older recordings).
+    #[serde(default)]
+    pub sync_timing: Option<crate::pacing::SyncTimingReport>,
+    /// The release error of every SYNC since the last `/bus` message, µs
+    /// (empty in lockstep).
+    #[serde(default)]
+    pub sync_release_us: Vec<f32>,
 }
 
 /// A count per topic.
