@@ -6,6 +6,12 @@
 //! last, since a refused priority changes nothing. Whatever is refused undoes
 //! what was done before it, and the error names the permission that was
 //! missing and how to grant it.
+//!
+//! With a priority it also asks the CPUs to stay out of deep idle states for
+//! the process's life (0 µs written to `/dev/cpu_dma_latency` and the file
+//! kept open, as cyclictest does). That is a power-management hint, not a
+//! permission: where the file is missing or closed to this user the run goes
+//! on and [`RtApplied::cpu_dma_latency_zero`] says so.
 
 use nix::errno::Errno;
 use nix::sched::{CpuSet, sched_getaffinity, sched_setaffinity};
@@ -37,6 +43,24 @@ pub struct RtApplied {
     pub cpu: Option<usize>,
     /// Whether the process's memory is locked.
     pub memory_locked: bool,
+    /// Whether `/dev/cpu_dma_latency` holds 0 µs for the process's life.
+    pub cpu_dma_latency_zero: bool,
+}
+
+/// Writes 0 µs to `/dev/cpu_dma_latency` and keeps the file open (the
+/// request lasts while it is open): whether that worked.
+fn hold_cpu_dma_latency_zero() -> bool {
+    use std::io::Write as _;
+    static HELD: std::sync::OnceLock<Option<std::fs::File>> = std::sync::OnceLock::new();
+    HELD.get_or_init(|| {
+        let mut f = std::fs::OpenOptions::new()
+            .write(true)
+            .open("/dev/cpu_dma_latency")
+            .ok()?;
+        f.write_all(&0i32.to_ne_bytes()).ok()?;
+        Some(f)
+    })
+    .is_some()
 }
 
 /// Why the real-time settings could not be applied (none of them is then).
@@ -187,6 +211,7 @@ impl RtOptions {
                 });
             }
             applied.priority = Some(priority);
+            applied.cpu_dma_latency_zero = hold_cpu_dma_latency_zero();
         }
         Ok(applied)
     }
