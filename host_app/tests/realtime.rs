@@ -238,6 +238,55 @@ fn real_time_options_need_realtime_and_a_priority_in_range() {
     }
 }
 
+#[test]
+fn a_recorded_real_time_run_gives_the_report_its_timing_and_a_histogram() {
+    let dir = std::env::temp_dir().join(format!("pamrig-rt-report-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let log = dir.join("run.mcap");
+    let out = pamrig()
+        .args(SHORT)
+        .args(["--realtime", "--json", "--log"])
+        .arg(&log)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let run: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let figures = dir.join("report");
+    let out = pamrig()
+        .args(["report", "--json", "--out"])
+        .arg(&figures)
+        .arg(&log)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    // The last /bus holds the whole run's timing.
+    assert_eq!(report["sync_timing"], run["sync_timing"], "{report}");
+    for name in ["sync_jitter.png", "sync_jitter.svg"] {
+        let len = std::fs::metadata(figures.join(name)).unwrap().len();
+        assert!(len > 5_000, "{name}: {len} bytes");
+    }
+    // A lockstep recording has no timing and no histogram.
+    let out = pamrig()
+        .args(SHORT)
+        .args(["--log"])
+        .arg(&log)
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let lockstep = dir.join("lockstep");
+    let out = pamrig()
+        .args(["report", "--json", "--out"])
+        .arg(&lockstep)
+        .arg(&log)
+        .output()
+        .unwrap();
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(report["sync_timing"].is_null(), "{report}");
+    assert!(!lockstep.join("sync_jitter.png").exists());
+    std::fs::remove_dir_all(&dir).ok();
+}
+
 fn is_root() -> bool {
     std::fs::read_to_string("/proc/self/status")
         .ok()

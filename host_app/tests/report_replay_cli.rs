@@ -341,6 +341,8 @@ fn report_counts_the_nodes_faults_and_shows_the_foreign_frames() {
             error_frames: 0,
             foreign_frames: 12,
             foreign_by_id: [("SYNC".to_owned(), 12)].into(),
+            sync_timing: None,
+            sync_release_us: Vec::new(),
         },
     );
     recorder.finish().unwrap();
