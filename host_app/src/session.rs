@@ -29,7 +29,7 @@
 //! Every frame sent and received passes the session's [`FrameTap`], which is
 //! how the MCAP recorder sees the traffic.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, VecDeque};
 use std::time::{Duration, Instant};
 
 use nalgebra::Vector3;
@@ -553,7 +553,12 @@ pub struct Session {
     foreign_new: bool,
     controller: Option<Controller>,
     start_cycle: u64,
+    /// SDO responses of each node received outside [`Session::sdo_exchange`].
+    sdo_inbox: [VecDeque<SdoFrame>; 3],
 }
+
+/// SDO responses kept per node for [`Session::sdo_poll`]; older ones are dropped.
+const SDO_INBOX: usize = 8;
 
 impl Session {
     /// A session on `link`.
@@ -574,6 +579,7 @@ impl Session {
             foreign_new: false,
             controller: None,
             start_cycle: 0,
+            sdo_inbox: Default::default(),
         }
     }
 
@@ -732,6 +738,14 @@ impl Session {
                     self.faults.record(&text, t_s);
                 }
             }
+            // Kept for a transfer stepped between cycles (`sdo_poll`).
+            (Message::SdoResponse(_, response), Some(i)) => {
+                let inbox = &mut self.sdo_inbox[i];
+                if inbox.len() >= SDO_INBOX {
+                    inbox.pop_front();
+                }
+                inbox.push_back(response);
+            }
             // Messages of nodes that are not ours, and host messages another
             // master sends, are not the host's business.
             _ => {}
@@ -766,6 +780,34 @@ impl Session {
             self.handle(t, &frame, &mut fresh);
         }
         Ok(None)
+    }
+
+    /// Sends one SDO request to `node` without waiting for its response:
+    /// the response is taken by [`sdo_poll`](Self::sdo_poll), or, if it
+    /// comes later, by a cycle that keeps it for the next poll. Responses
+    /// of the node not yet taken are dropped first (they belong to no
+    /// transfer in progress).
+    pub fn sdo_send(&mut self, node: NodeId, request: SdoFrame) -> Result<(), SessionError> {
+        if let Some(i) = NODES.iter().position(|id| *id == node.get()) {
+            self.sdo_inbox[i].clear();
+        }
+        self.send(Message::SdoRequest(node, request))?;
+        self.link.settle()?;
+        Ok(())
+    }
+
+    /// The oldest SDO response of `node` received since the last
+    /// [`sdo_send`](Self::sdo_send) to it, after taking in every frame
+    /// there is now (handled as in a cycle). Never waits.
+    pub fn sdo_poll(&mut self, node: NodeId) -> Result<Option<SdoFrame>, SessionError> {
+        let mut fresh = [false; 3];
+        while let Some((t, frame)) = self.link.recv(None)? {
+            self.handle(t, &frame, &mut fresh);
+        }
+        Ok(NODES
+            .iter()
+            .position(|id| *id == node.get())
+            .and_then(|i| self.sdo_inbox[i].pop_front()))
     }
 
     /// A frame on one of the host's identifiers: another transmitter's.

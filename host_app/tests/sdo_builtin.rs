@@ -188,3 +188,28 @@ fn a_saved_k3_survives_a_node_reset_and_an_unsaved_one_does_not() {
         5.0f32.to_le_bytes()
     );
 }
+
+#[test]
+fn a_segmented_download_writes_as_an_expedited_one_does() {
+    let mut s = running_session();
+    cycles(&mut s, 10);
+    let k3 = od::by_name("pressure_loop.k3").unwrap();
+    download(
+        &mut s,
+        node(3),
+        k3.index,
+        k3.subindex,
+        &6.5f32.to_le_bytes(),
+        true,
+    )
+    .unwrap();
+    assert_eq!(
+        upload(&mut s, node(3), k3.index, k3.subindex).unwrap(),
+        6.5f32.to_le_bytes()
+    );
+    // Eleven bytes for four: the node aborts the transfer.
+    let e = download(&mut s, node(3), k3.index, k3.subindex, &[0; 11], true).unwrap_err();
+    assert!(e.abort_code().is_some(), "{e}");
+    cycles(&mut s, 10);
+    assert_eq!(s.stats().missed_samples, 0);
+}
