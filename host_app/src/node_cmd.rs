@@ -89,20 +89,31 @@ impl Reading {
         }
     }
 
-    /// `2000:1 pressure_loop.k3 = 5 1/s`.
-    pub fn text(&self) -> String {
+    /// The value with its unit: `5 1/s`, a string in quotes.
+    pub fn value_text(&self) -> String {
         let e = self.entry;
         let value = match e.number_of(&self.bytes) {
             Some(Number::Real(r)) => format!("{r}"),
             Some(Number::Unsigned(u)) => format!("{u}"),
             None => format!("{:?}", String::from_utf8_lossy(&self.bytes)),
         };
-        let unit = if e.unit.is_empty() {
-            String::new()
+        if e.unit.is_empty() {
+            value
         } else {
-            format!(" {}", e.unit)
-        };
-        format!("{:04X}:{} {} = {value}{unit}", e.index, e.subindex, e.name)
+            format!("{value} {}", e.unit)
+        }
+    }
+
+    /// `2000:1 pressure_loop.k3 = 5 1/s`.
+    pub fn text(&self) -> String {
+        let e = self.entry;
+        format!(
+            "{:04X}:{} {} = {}",
+            e.index,
+            e.subindex,
+            e.name,
+            self.value_text()
+        )
     }
 
     /// One JSON object.
@@ -138,6 +149,122 @@ pub fn encode_value(entry: &Entry, value: &str) -> anyhow::Result<Vec<u8>> {
     let mut word = [0u8; 4];
     let n = entry.encode(number, &mut word);
     Ok(word.get(..n).unwrap_or_default().to_vec())
+}
+
+/// Why a value typed for an entry cannot be written.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum ValueError {
+    /// The entry cannot be written over SDO.
+    #[error("{name} is read only")]
+    ReadOnly {
+        /// The entry's name.
+        name: &'static str,
+    },
+    /// The text is not a number of the entry's type.
+    #[error("{text:?} is not {what}")]
+    NotANumber {
+        /// What was typed.
+        text: String,
+        /// What the entry takes ("a number", "an unsigned integer").
+        what: &'static str,
+    },
+    /// The number is outside the entry's range.
+    #[error("{value} is {side} the {limit_word} value {limit}{unit}")]
+    OutOfRange {
+        /// The number typed.
+        value: String,
+        /// "below" or "above".
+        side: &'static str,
+        /// "smallest" or "largest".
+        limit_word: &'static str,
+        /// The limit.
+        limit: f64,
+        /// The unit with a leading space, or nothing.
+        unit: String,
+    },
+    /// Not a finite number.
+    #[error("{0:?} is not a finite number")]
+    NotFinite(String),
+}
+
+/// The bytes a download of `text` to `entry` sends, checked as the node
+/// checks them: the entry writable, the text a number of its type, inside
+/// its range. The node would refuse whatever this refuses.
+pub fn check_value(entry: &Entry, text: &str) -> Result<Vec<u8>, ValueError> {
+    let text = text.trim();
+    if !entry.access.writable() || entry.data_type == DataType::VisibleString {
+        return Err(ValueError::ReadOnly { name: entry.name });
+    }
+    let value = match entry.data_type {
+        DataType::Real32 => {
+            let v = text.parse::<f32>().map_err(|_| ValueError::NotANumber {
+                text: text.to_owned(),
+                what: "a number",
+            })?;
+            if !v.is_finite() {
+                return Err(ValueError::NotFinite(text.to_owned()));
+            }
+            f64::from(v)
+        }
+        _ => f64::from(text.parse::<u32>().map_err(|_| ValueError::NotANumber {
+            text: text.to_owned(),
+            what: "an unsigned integer",
+        })?),
+    };
+    let unit = if entry.unit.is_empty() {
+        String::new()
+    } else {
+        format!(" {}", entry.unit)
+    };
+    let out_of_range = |side, limit_word, limit| ValueError::OutOfRange {
+        value: text.to_owned(),
+        side,
+        limit_word,
+        limit,
+        unit: unit.clone(),
+    };
+    if let Some(min) = entry.min.filter(|m| value < *m) {
+        return Err(out_of_range("below", "smallest", min));
+    }
+    if let Some(max) = entry.max.filter(|m| value > *m) {
+        return Err(out_of_range("above", "largest", max));
+    }
+    let bytes = encode_value(entry, text).map_err(|_| ValueError::NotANumber {
+        text: text.to_owned(),
+        what: "a number",
+    })?;
+    // What the node checks: the length and, after rounding to the type, the range.
+    entry
+        .parse(&bytes)
+        .map_err(|_| ValueError::NotFinite(text.to_owned()))?;
+    Ok(bytes)
+}
+
+/// Store the configuration (0x1010) or restore the defaults (0x1011).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Persist {
+    /// 0x1010:1 with the "save" signature.
+    Save,
+    /// 0x1011:1 with the "load" signature.
+    Restore,
+}
+
+impl Persist {
+    /// The entry written (subindex 1) and the signature's bytes.
+    pub fn request(self) -> (u16, u8, [u8; 4]) {
+        match self {
+            Persist::Save => (0x1010, 1, SAVE_SIGNATURE.to_le_bytes()),
+            Persist::Restore => (0x1011, 1, LOAD_SIGNATURE.to_le_bytes()),
+        }
+    }
+
+    /// What the node did, in words, once it took the signature.
+    pub fn done_text(self) -> &'static str {
+        match self {
+            Persist::Save => "stored: a node reset keeps the present configuration",
+            Persist::Restore => "the defaults come back at the next node reset",
+        }
+    }
 }
 
 fn open_session(args: &NodeArgs) -> anyhow::Result<Session> {
@@ -196,16 +323,13 @@ pub fn run(args: &NodeArgs, mut out: impl Write) -> anyhow::Result<()> {
             print(&Reading { entry, bytes }, &mut out)?;
         }
         NodeAction::Save | NodeAction::Restore => {
-            let (index, signature) = match args.action {
-                NodeAction::Save => (0x1010, SAVE_SIGNATURE),
-                _ => (0x1011, LOAD_SIGNATURE),
+            let persist = match args.action {
+                NodeAction::Save => Persist::Save,
+                _ => Persist::Restore,
             };
-            download(s, node, index, 1, &signature.to_le_bytes(), false)?;
-            let what = if index == 0x1010 {
-                "stored: a node reset keeps the present configuration"
-            } else {
-                "the defaults come back at the next node reset"
-            };
+            let (index, sub, signature) = persist.request();
+            download(s, node, index, sub, &signature, false)?;
+            let what = persist.done_text();
             if args.json {
                 writeln!(
                     out,
@@ -218,4 +342,45 @@ pub fn run(args: &NodeArgs, mut out: impl Write) -> anyhow::Result<()> {
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn check_value_refuses_in_words_what_the_node_would_refuse() {
+        let k3 = find_entry("pressure_loop.k3").unwrap();
+        assert_eq!(check_value(k3, " 7.5 ").unwrap(), 7.5f32.to_le_bytes());
+        let why = check_value(k3, "500").unwrap_err().to_string();
+        assert_eq!(why, "500 is above the largest value 100 1/s");
+        let why = check_value(k3, "0.01").unwrap_err().to_string();
+        assert_eq!(why, "0.01 is below the smallest value 0.1 1/s");
+        assert!(
+            check_value(k3, "abc")
+                .unwrap_err()
+                .to_string()
+                .contains("not a number")
+        );
+        assert!(check_value(k3, "inf").is_err());
+        assert!(check_value(k3, "NaN").is_err());
+        let cycles = find_entry("watchdog.cycles").unwrap();
+        assert_eq!(check_value(cycles, "20").unwrap(), vec![20]);
+        assert!(
+            check_value(cycles, "-1")
+                .unwrap_err()
+                .to_string()
+                .contains("unsigned integer")
+        );
+        assert!(check_value(cycles, "300").is_err());
+        assert!(check_value(cycles, "2.5").is_err());
+        let live = find_entry("live.pressure").unwrap();
+        assert_eq!(
+            check_value(live, "1").unwrap_err(),
+            ValueError::ReadOnly {
+                name: "live.pressure"
+            }
+        );
+        assert!(check_value(find_entry("device_name").unwrap(), "x").is_err());
+    }
 }
