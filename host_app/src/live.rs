@@ -7,11 +7,19 @@
 //! shared [`Snapshot`], whose lock is held only to swap it. Nothing in a
 //! step waits for the GUI.
 //!
+//! SDO transfers the GUI asks for ([`Command::Sdo`]) run in the loop too,
+//! between cycles and without waiting: one transfer at a time per node, at
+//! most [`SDO_EXCHANGES_PER_CYCLE`] request frames per cycle in all, each
+//! response taken when it has come (at once on the built-in rig, in a
+//! later cycle on a bus). Their outcomes come back on a channel
+//! ([`LiveHandle::drain_sdo`]).
+//!
 //! [`spawn`] runs a loop on its own thread and paces the built-in rig to the
 //! wall clock (the simulated rig runs much faster than real time; a
 //! `CanLink` in real time paces itself). A test drives the same loop in
 //! lockstep instead, with [`LiveLoop::run_cycles`]: no wall clock at all.
 
+use std::collections::VecDeque;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::{self, Receiver, Sender, SyncSender, TryRecvError, TrySendError};
@@ -19,7 +27,7 @@ use std::sync::{Arc, Mutex, PoisonError};
 use std::time::{Duration, Instant};
 
 use nalgebra::{Vector2, Vector3};
-use pamrig_protocol::{NmtState, NodeSample, StatusFlags};
+use pamrig_protocol::{NmtState, NodeId, NodeSample, SdoFrame, SdoRequest, StatusFlags};
 use pamrig_sim::PlantFile;
 use pamrig_sim::bus::{BusLoadMeter, frame_bits};
 use pamrig_sim::faults::FaultOverrides;
@@ -35,6 +43,7 @@ use crate::fault_log::CountedFault;
 use crate::nominal_file::NominalFile;
 use crate::record::{LogClock, RecordHandle, Recorder};
 use crate::runner::{Settle, SettleClock};
+use crate::sdo_client::{Progress, RESPONSE_TIMEOUT, SdoError, Transfer};
 use crate::session::{
     BuiltinRig, CanLink, Direction, FrameTap, Link, NODES, NodeView, Pacing, Session, SessionError,
     SessionState, SessionStats, Supervision,
@@ -54,6 +63,13 @@ const LOAD_WINDOW_S: f64 = 0.5;
 
 /// Faults kept in the snapshot, newest last.
 const FAULTS_SHOWN: usize = 50;
+
+/// SDO request frames the loop sends per cycle, all nodes together (as
+/// many as uploads between two cycles that leave the cycle alone).
+pub const SDO_EXCHANGES_PER_CYCLE: usize = 4;
+
+/// Cycles an SDO response is waited for ([`RESPONSE_TIMEOUT`] at 500 Hz).
+const SDO_TIMEOUT_CYCLES: u64 = 250;
 
 /// Where the nodes are.
 #[derive(Clone, Debug)]
@@ -100,8 +116,60 @@ pub enum Command {
     SimFaults(FaultOverrides),
     /// Start recording the bus to this MCAP file, or stop (`None`).
     Record(Option<PathBuf>),
+    /// An SDO transfer, queued behind the node's others.
+    Sdo(SdoJob),
     /// End the loop: the nodes are stopped.
     Shutdown,
+}
+
+/// An SDO upload or download the GUI asks for.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct SdoJob {
+    /// The asker's number for it, returned in its [`SdoReply`].
+    pub id: u64,
+    /// The node, 1..=3.
+    pub node: u8,
+    /// Object index.
+    pub index: u16,
+    /// Subindex.
+    pub subindex: u8,
+    /// The bytes to write (a download), or `None` (an upload).
+    pub write: Option<Vec<u8>>,
+}
+
+/// What became of an [`SdoJob`].
+#[derive(Debug)]
+pub struct SdoReply {
+    /// The job's id.
+    pub id: u64,
+    /// The node.
+    pub node: u8,
+    /// Object index.
+    pub index: u16,
+    /// Subindex.
+    pub subindex: u8,
+    /// The value read (empty for a download), or why the transfer failed.
+    pub result: Result<Vec<u8>, SdoError>,
+    /// The loop's cycle count when the job came.
+    pub queued_at: u64,
+    /// The loop's cycle count when it ended.
+    pub done_at: u64,
+}
+
+/// A job in progress on one node.
+struct ActiveSdo {
+    job: SdoJob,
+    queued_at: u64,
+    transfer: Transfer,
+    /// Cycle count when the last request went out.
+    sent_at: u64,
+}
+
+/// One node's SDO jobs: the one in progress and those waiting.
+#[derive(Default)]
+struct SdoLane {
+    active: Option<ActiveSdo>,
+    queue: VecDeque<(SdoJob, u64)>,
 }
 
 /// One cycle, as the plots draw it. Values not known are NaN.
@@ -244,6 +312,7 @@ pub struct Snapshot {
 pub struct LiveHandle {
     commands: Sender<Command>,
     rows: Receiver<Row>,
+    sdo: Receiver<SdoReply>,
     snapshot: Arc<Mutex<Snapshot>>,
     workspace: Arc<Workspace>,
 }
@@ -263,6 +332,11 @@ impl LiveHandle {
     /// The rows published since the last call, oldest first.
     pub fn drain_rows(&self, into: &mut Vec<Row>) {
         into.extend(self.rows.try_iter());
+    }
+
+    /// The SDO outcomes that came since the last call, oldest first.
+    pub fn drain_sdo(&self) -> Vec<SdoReply> {
+        self.sdo.try_iter().collect()
     }
 
     /// A copy of the latest snapshot.
@@ -322,6 +396,8 @@ pub struct LiveLoop {
     commands: Receiver<Command>,
     rows: SyncSender<Row>,
     snapshot: Arc<Mutex<Snapshot>>,
+    sdo: [SdoLane; 3],
+    sdo_replies: Sender<SdoReply>,
     rows_dropped: u64,
     message: Option<String>,
     recording: Option<PathBuf>,
@@ -474,6 +550,7 @@ impl LiveLoop {
         session.set_tap(Some(counting_tap(bits.clone(), None)));
         let (commands_tx, commands_rx) = mpsc::channel();
         let (rows_tx, rows_rx) = mpsc::sync_channel(ROW_CHANNEL_CAPACITY);
+        let (sdo_tx, sdo_rx) = mpsc::channel();
         let (nominal, supply_pa) = match &options.nominal {
             Some(file) => (file.nominal_model(), file.model.air.supply_pa_gauge),
             None => (
@@ -510,6 +587,8 @@ impl LiveLoop {
             commands: commands_rx,
             rows: rows_tx,
             snapshot: Arc::new(Mutex::new(empty_snapshot(&options.config))),
+            sdo: Default::default(),
+            sdo_replies: sdo_tx,
             rows_dropped: 0,
             message: None,
             recording: None,
@@ -524,6 +603,7 @@ impl LiveLoop {
         let handle = LiveHandle {
             commands: commands_tx,
             rows: rows_rx,
+            sdo: sdo_rx,
             snapshot: live.snapshot.clone(),
             workspace,
         };
@@ -589,6 +669,7 @@ impl LiveLoop {
             self.cycle()?;
         }
         self.cycles += 1;
+        self.step_sdo();
         self.measure_load();
         if changed || self.cycles.is_multiple_of(SNAPSHOT_EVERY) {
             self.publish();
@@ -631,9 +712,135 @@ impl LiveLoop {
                 None => self.message = Some("no simulated rig on this source".to_owned()),
             },
             Command::Record(path) => self.record(path),
+            Command::Sdo(job) => match NODES.iter().position(|id| *id == job.node) {
+                Some(i) => self.sdo[i].queue.push_back((job, self.cycles)),
+                None => {
+                    let node = job.node;
+                    self.reply(job, self.cycles, Err(SdoError::NoNode { node }));
+                }
+            },
             Command::Shutdown => self.shut_down()?,
         }
         Ok(())
+    }
+
+    fn reply(&self, job: SdoJob, queued_at: u64, result: Result<Vec<u8>, SdoError>) {
+        // A GUI that went away wants no answer.
+        let _ = self.sdo_replies.send(SdoReply {
+            id: job.id,
+            node: job.node,
+            index: job.index,
+            subindex: job.subindex,
+            result,
+            queued_at,
+            done_at: self.cycles,
+        });
+    }
+
+    /// SDO requests pending, waiting or in progress, of node `id`.
+    pub fn sdo_pending(&self, id: u8) -> usize {
+        NODES.iter().position(|n| *n == id).map_or(0, |i| {
+            self.sdo[i].queue.len() + usize::from(self.sdo[i].active.is_some())
+        })
+    }
+
+    /// Moves the SDO transfers on: node after node, one request frame at a
+    /// time, until [`SDO_EXCHANGES_PER_CYCLE`] went out or every node waits.
+    fn step_sdo(&mut self) {
+        let mut budget = SDO_EXCHANGES_PER_CYCLE;
+        while budget > 0 {
+            let mut sent = false;
+            for i in 0..NODES.len() {
+                if budget > 0 && self.step_sdo_lane(i) {
+                    budget -= 1;
+                    sent = true;
+                }
+            }
+            if !sent {
+                break;
+            }
+        }
+    }
+
+    /// One step of node `i`'s transfer; whether a request went out.
+    fn step_sdo_lane(&mut self, i: usize) -> bool {
+        let Some(node) = NODES.get(i).and_then(|id| NodeId::new(*id)) else {
+            return false;
+        };
+        loop {
+            let Some(mut active) = self.sdo[i].active.take() else {
+                let Some((job, queued_at)) = self.sdo[i].queue.pop_front() else {
+                    return false;
+                };
+                if self.session.nodes()[i].nmt.is_none() {
+                    let node = job.node;
+                    self.reply(job, queued_at, Err(SdoError::NoNode { node }));
+                    continue;
+                }
+                let (transfer, first) = match &job.write {
+                    Some(data) => Transfer::download(node, job.index, job.subindex, data, false),
+                    None => Transfer::upload(node, job.index, job.subindex),
+                };
+                let active = ActiveSdo {
+                    job,
+                    queued_at,
+                    transfer,
+                    sent_at: self.cycles,
+                };
+                return self.send_sdo(i, active, first);
+            };
+            let response = match self.session.sdo_poll(node) {
+                Ok(r) => r,
+                Err(e) => {
+                    self.reply(active.job, active.queued_at, Err(e.into()));
+                    return false;
+                }
+            };
+            let Some(frame) = response else {
+                if self.cycles.saturating_sub(active.sent_at) >= SDO_TIMEOUT_CYCLES {
+                    let error = active.transfer.timed_out(RESPONSE_TIMEOUT);
+                    self.reply(active.job, active.queued_at, Err(error));
+                    // The node is not answering: what waits behind is not sent.
+                    for (job, queued_at) in std::mem::take(&mut self.sdo[i].queue) {
+                        let error = SdoError::Cancelled {
+                            node,
+                            index: job.index,
+                            subindex: job.subindex,
+                        };
+                        self.reply(job, queued_at, Err(error));
+                    }
+                } else {
+                    self.sdo[i].active = Some(active);
+                }
+                return false;
+            };
+            match active.transfer.on_response(&frame) {
+                Progress::Next(request) => return self.send_sdo(i, active, request),
+                Progress::Done(data) => self.reply(active.job, active.queued_at, Ok(data)),
+                Progress::Failed { error, abort } => {
+                    if let Some(abort) = abort {
+                        // No response comes to an abort; a link error shows in the next cycle.
+                        let _ = self.session.sdo_send(node, SdoFrame::from(abort));
+                    }
+                    self.reply(active.job, active.queued_at, Err(error));
+                }
+            }
+        }
+    }
+
+    fn send_sdo(&mut self, i: usize, mut active: ActiveSdo, request: SdoRequest) -> bool {
+        let node = active.transfer.node();
+        match self.session.sdo_send(node, SdoFrame::from(request)) {
+            Ok(()) => {
+                active.sent_at = self.cycles;
+                self.sdo[i].active = Some(active);
+                true
+            }
+            Err(e) => {
+                self.reply(active.job, active.queued_at, Err(e.into()));
+                false
+            }
+        }
     }
 
     fn start(&mut self, kind: ControllerKind, trajectory: Trajectory) -> Result<(), SessionError> {
@@ -1219,6 +1426,61 @@ mod tests {
         let s = handle.snapshot();
         assert!(s.running);
         assert!(s.rows_dropped >= 100, "{} dropped", s.rows_dropped);
+    }
+
+    #[test]
+    fn sdo_jobs_run_between_cycles_one_node_at_a_time_without_a_missed_sample() {
+        let (mut live, handle) = builtin();
+        live.run_cycles(20).unwrap();
+        handle.send(Command::Start {
+            kind: ControllerKind::Diarc,
+            trajectory: Trajectory::paper_sine(),
+        });
+        live.run_cycles(200).unwrap();
+        let missed = live.session.stats().missed_samples;
+        let n = pamrig_protocol::od::DICTIONARY.len();
+        for (id, e) in pamrig_protocol::od::DICTIONARY.iter().enumerate() {
+            for node in [1, 3] {
+                handle.send(Command::Sdo(SdoJob {
+                    id: id as u64 * 10 + u64::from(node),
+                    node,
+                    index: e.index,
+                    subindex: e.subindex,
+                    write: None,
+                }));
+            }
+        }
+        handle.send(Command::Sdo(SdoJob {
+            id: 999,
+            node: 4,
+            index: 0x1000,
+            subindex: 0,
+            write: None,
+        }));
+        let mut replies = Vec::new();
+        let mut cycles = 0;
+        while replies.len() < 2 * n + 1 {
+            live.run_cycles(1).unwrap();
+            cycles += 1;
+            replies.extend(handle.drain_sdo());
+            assert!(cycles < 200, "{} of {} replies", replies.len(), 2 * n + 1);
+        }
+        // Two nodes share the frames of a cycle: twice the cycles of one.
+        assert!(cycles <= 40, "{cycles} cycles");
+        assert_eq!(live.session.stats().missed_samples, missed);
+        assert_eq!(live.sdo_pending(1) + live.sdo_pending(3), 0);
+        let no_node = replies.iter().find(|r| r.id == 999).unwrap();
+        assert!(matches!(no_node.result, Err(SdoError::NoNode { node: 4 })));
+        let name = replies
+            .iter()
+            .find(|r| r.node == 3 && r.index == 0x1008)
+            .unwrap();
+        assert_eq!(
+            name.result.as_deref().unwrap(),
+            pamrig_protocol::od::DEVICE_NAME.as_bytes()
+        );
+        assert!(replies.iter().all(|r| r.id == 999 || r.result.is_ok()));
+        assert_eq!(live.session.state(), SessionState::Running);
     }
 
     #[test]
