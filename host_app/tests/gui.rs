@@ -8,7 +8,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use egui::{Key, Modifiers};
-use egui_kittest::kittest::Queryable;
+use egui_kittest::kittest::{NodeT as _, Queryable};
 use egui_kittest::{Harness, SnapshotOptions};
 use pamrig::control::config::ControllerConfig;
 use pamrig::gui::{AppOptions, PamrigApp};
@@ -111,6 +111,8 @@ impl Rig<'_> {
         self.ui.key_press_modifiers(Modifiers::COMMAND, Key::A);
         self.frame();
         self.ui.get_by_label(label).type_text(text);
+        self.frame();
+        // Widgets drawn before the field see the new text in the next frame.
         self.frame();
     }
 }
@@ -377,4 +379,173 @@ fn foreign_frames_show_in_the_connection_bar_and_recurring_faults_once_with_a_co
         "another transmitter sends SYNC (0x080), an identifier of the host ×5",
     );
     assert_eq!(rig.ui.state().snapshot().state, SessionState::Running);
+}
+
+/// The node-settings window open on `node`'s page.
+fn node_settings(node: u8) -> Rig<'static> {
+    let mut rig = Rig::new();
+    rig.click("Node settings");
+    // A new window is measured in its first frame and shown in the next.
+    rig.frame();
+    rig.click(&format!("Node {node}"));
+    rig
+}
+
+impl Rig<'_> {
+    /// Cycles in lockstep, a frame after every five, until the window has
+    /// every SDO outcome for `node`; returns the cycles run.
+    fn until_sdo_done(&mut self, node: u8) -> u64 {
+        let mut cycles = 0;
+        while self.ui.state().node_panel().pending(node) > 0 {
+            assert!(cycles < 2_000, "SDO transfers to node {node} never ended");
+            self.live.run_cycles(5).unwrap();
+            cycles += 5;
+            self.frame();
+        }
+        self.frame();
+        cycles
+    }
+
+    fn node_value(&self, node: u8, name: &str) -> Option<String> {
+        self.ui
+            .state()
+            .node_panel()
+            .value(node, name)
+            .map(|v| v.unwrap_or_else(|e| format!("failed: {e}")))
+    }
+
+    fn rig_k3(&self, node: usize) -> f32 {
+        let rig = self.live.session().link().rig().unwrap();
+        rig.rig().nodes()[node - 1].config().gains.k3_per_s
+    }
+}
+
+#[test]
+fn read_all_shows_node_2s_k3_at_its_default_during_a_run_without_a_missed_sample() {
+    let mut rig = node_settings(2);
+    rig.click("Start");
+    rig.run_s(1.0);
+    assert_eq!(rig.ui.state().snapshot().state, SessionState::Running);
+    let missed = rig.live.session().stats().missed_samples;
+    rig.click("Read all");
+    let waited = rig.until_sdo_done(2);
+    let k3 = pamrig_protocol::od::by_name("pressure_loop.k3").unwrap();
+    let pamrig_protocol::od::DefaultValue::Number(default) = k3.default else {
+        panic!("K3 has a number as default");
+    };
+    let shown = format!("{default} {}", k3.unit);
+    assert_eq!(rig.node_value(2, "pressure_loop.k3"), Some(shown.clone()));
+    // On the screen: the value with its unit in K3's row, its field holding the number.
+    let field = rig.ui.get_by_label("pressure_loop.k3");
+    assert_eq!(field.value().unwrap_or_default(), format!("{default}"));
+    let row = field.rect();
+    assert!(
+        rig.ui
+            .query_all_by_label(&shown)
+            .any(|n| n.rect().center().y > row.top() && n.rect().center().y < row.bottom()),
+        "no {shown:?} in K3's row"
+    );
+    let panel = rig.ui.state().node_panel();
+    for e in &pamrig_protocol::od::DICTIONARY {
+        let v = rig.node_value(2, e.name).unwrap();
+        assert!(!v.starts_with("failed"), "{}: {v}", e.name);
+    }
+    let cycles = panel.read_all_cycles(2).unwrap();
+    let missed_during = rig.live.session().stats().missed_samples - missed;
+    eprintln!(
+        "Read all: {} entries in {cycles} loop cycles ({waited} cycles stepped), {missed_during} missed samples",
+        pamrig_protocol::od::DICTIONARY.len()
+    );
+    assert_eq!(missed_during, 0);
+    assert!(cycles <= 30, "{cycles} cycles");
+    rig.ui
+        .get_by_label_contains(&format!("entries in {cycles} cycles"));
+    assert_eq!(rig.ui.state().snapshot().state, SessionState::Running);
+}
+
+#[test]
+fn an_out_of_range_k3_is_refused_in_words_and_not_written_and_a_valid_one_is_read_back() {
+    let mut rig = node_settings(2);
+    rig.click("Read all");
+    rig.until_sdo_done(2);
+    rig.type_into("pressure_loop.k3", "500");
+    rig.ui
+        .get_by_label("refused: 500 is above the largest value 100 1/s");
+    assert!(rig.ui.get_by_label("Write").accesskit_node().is_disabled());
+    rig.click("Write");
+    rig.until_sdo_done(2);
+    rig.run_s(0.1);
+    assert_eq!(rig.rig_k3(2), 5.0, "nothing was written");
+    rig.type_into("pressure_loop.k3", "abc");
+    rig.ui.get_by_label("refused: \"abc\" is not a number");
+    rig.type_into("pressure_loop.k3", "7.5");
+    assert!(!rig.ui.get_by_label("Write").accesskit_node().is_disabled());
+    rig.click("Write");
+    rig.until_sdo_done(2);
+    assert_eq!(rig.rig_k3(2), 7.5);
+    assert_eq!(rig.rig_k3(1), 5.0);
+    assert_eq!(rig.node_value(2, "pressure_loop.k3").unwrap(), "7.5 1/s");
+    rig.ui.get_by_label("pressure_loop.k3: wrote 7.5");
+}
+
+#[test]
+fn a_critical_write_during_a_run_shows_the_abort_code_and_its_meaning() {
+    let mut rig = node_settings(2);
+    rig.click("Start");
+    rig.run_s(0.5);
+    rig.type_into("filter", "watchdog");
+    rig.click("Read all");
+    rig.until_sdo_done(2);
+    rig.type_into("watchdog.cycles", "3");
+    rig.click("Write");
+    rig.until_sdo_done(2);
+    rig.ui.get_by_label(
+        "watchdog.cycles: write refused, SDO abort 0x08000022: data cannot be transferred \
+         or stored because of the present device state",
+    );
+    assert_eq!(rig.node_value(2, "watchdog.cycles").unwrap(), "10");
+    assert_eq!(rig.ui.state().snapshot().state, SessionState::Running);
+}
+
+#[test]
+fn save_and_restore_show_what_the_node_did() {
+    let mut rig = node_settings(3);
+    rig.click("Save");
+    rig.until_sdo_done(3);
+    rig.ui
+        .get_by_label("node 3: stored: a node reset keeps the present configuration");
+    rig.click("Restore defaults");
+    rig.until_sdo_done(3);
+    rig.ui
+        .get_by_label("node 3: the defaults come back at the next node reset");
+}
+
+#[test]
+fn a_silent_node_times_out_in_words_and_the_rest_of_read_all_is_not_sent() {
+    let mut rig = node_settings(3);
+    rig.click("silence node 3");
+    rig.run_s(0.01);
+    rig.click("Read all");
+    let waited = rig.until_sdo_done(3);
+    assert!((250..400).contains(&waited), "{waited} cycles");
+    let first = pamrig_protocol::od::DICTIONARY[0].name;
+    let v = rig.node_value(3, first).unwrap();
+    assert!(v.contains("timeout: no SDO response within 500 ms"), "{v}");
+    let last = pamrig_protocol::od::DICTIONARY.last().unwrap().name;
+    let v = rig.node_value(3, last).unwrap();
+    assert!(v.contains("earlier transfer to the node timed out"), "{v}");
+    rig.ui.get_by_label_contains("read 0 of");
+}
+
+#[test]
+#[ignore = "renders with wgpu: needs a Vulkan driver (mesa's lavapipe); .ci/run runs it"]
+fn node_settings_snapshot() {
+    let mut rig = node_settings(2);
+    rig.click("Read all");
+    rig.until_sdo_done(2);
+    rig.type_into("pressure_loop.k3", "500");
+    rig.type_into("pressure_loop.eps3", "1500");
+    rig.settle_layout();
+    rig.ui
+        .snapshot_options("gui_node_settings", &snapshot_options());
 }

@@ -10,6 +10,7 @@ use pamrig_sim::params::Geometry;
 use crate::control::config::ControllerKind;
 use crate::gui::gains::GainsEditor;
 use crate::gui::history::History;
+use crate::gui::node_panel::NodePanel;
 use crate::gui::plots::TimePlots;
 use crate::gui::posture::{theta_plane_ui, top_view_ui};
 use crate::gui::settings::{Settings, TrajectoryKind};
@@ -58,6 +59,7 @@ pub struct PamrigApp {
     settings: Settings,
     gains: GainsEditor,
     sim: SimForm,
+    nodes: NodePanel,
     options: AppOptions,
     screenshot_requested: bool,
     start_pending: bool,
@@ -99,6 +101,7 @@ impl PamrigApp {
             settings,
             gains,
             sim: SimForm::default(),
+            nodes: NodePanel::new(),
             options,
             screenshot_requested: false,
             ui_time_ms: 0.0,
@@ -116,6 +119,11 @@ impl PamrigApp {
         &self.snapshot
     }
 
+    /// The node-settings window.
+    pub fn node_panel(&self) -> &NodePanel {
+        &self.nodes
+    }
+
     /// The GUI's history of rows.
     pub fn history(&self) -> &History {
         &self.history
@@ -126,6 +134,10 @@ impl PamrigApp {
         self.live.drain_rows(&mut self.rows);
         self.history.extend(self.rows.drain(..));
         self.snapshot = self.live.snapshot();
+        let replies = self.live.drain_sdo();
+        if !replies.is_empty() {
+            self.nodes.take_replies(replies, &self.live);
+        }
     }
 
     fn start(&mut self) {
@@ -366,10 +378,11 @@ impl PamrigApp {
                     "u (cmd)",
                     "d_c2, kPa/s",
                     "faults",
-                    "",
                 ] {
                     ui.label(RichText::new(h).strong());
                 }
+                ui.toggle_value(&mut self.nodes.open, "Node settings")
+                    .on_hover_text("Each node's object dictionary over SDO: read, write, save");
                 ui.end_row();
                 for n in &self.snapshot.nodes {
                     let (color, word) = health_style(n.health);
@@ -632,6 +645,7 @@ impl eframe::App for PamrigApp {
                 self.settings.plots_shown,
             );
         });
+        self.nodes.ui(&ctx, &self.live);
         self.take_screenshot_if_due(&ctx);
         // The loop publishes at 50 Hz and rows at 500 Hz: draw at the display's rate.
         ctx.request_repaint();

@@ -2,12 +2,14 @@
 //!
 //! The GUI never touches the session: it drains the loop's rows into its
 //! [`History`](history::History), reads the loop's snapshot and sends
-//! [`Command`](crate::live::Command)s.
+//! [`Command`](crate::live::Command)s; the node-settings window's SDO
+//! transfers are commands too, whose outcomes it drains each frame.
 
 pub mod app;
 pub mod gains;
 pub mod history;
 pub mod metrics;
+pub mod node_panel;
 pub mod plots;
 pub mod posture;
 pub mod settings;
