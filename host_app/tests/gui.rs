@@ -535,6 +535,10 @@ fn a_silent_node_times_out_in_words_and_the_rest_of_read_all_is_not_sent() {
     let v = rig.node_value(3, last).unwrap();
     assert!(v.contains("earlier transfer to the node timed out"), "{v}");
     rig.ui.get_by_label_contains("read 0 of");
+    rig.ui.get_by_label(&format!(
+        "Read all: {} entries not read, the first {first}: timeout: no SDO response within 500 ms",
+        pamrig_protocol::od::DICTIONARY.len()
+    ));
 }
 
 #[test]

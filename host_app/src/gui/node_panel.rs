@@ -77,6 +77,8 @@ struct NodePage {
     /// The field was typed into since the value came.
     dirty: Vec<bool>,
     read_all: Option<ReadAll>,
+    /// The first failure of the Read all in progress, in words.
+    first_read_error: Option<String>,
     /// Outcomes of writes, saves, restores and reads, newest first: (ok, text).
     log: Vec<(bool, String)>,
 }
@@ -88,6 +90,7 @@ impl NodePage {
             edits: vec![String::new(); DICTIONARY.len()],
             dirty: vec![false; DICTIONARY.len()],
             read_all: None,
+            first_read_error: None,
             log: Vec::new(),
         }
     }
@@ -217,6 +220,7 @@ impl NodePanel {
         let Some(p) = page_index(node) else {
             return;
         };
+        self.pages[p].first_read_error = None;
         self.pages[p].read_all = Some(ReadAll {
             left: DICTIONARY.len(),
             ..ReadAll::default()
@@ -342,6 +346,19 @@ impl NodePanel {
                         .map_or(reply.queued_at, |q| q.min(reply.queued_at)),
                 );
                 r.last_done = r.last_done.max(reply.done_at);
+                let (done, failed_n) = (r.left == 0, r.failed);
+                if let Err(e) = &reply.result
+                    && page.first_read_error.is_none()
+                {
+                    page.first_read_error = Some(format!("{}: {}", entry.name, error_text(e)));
+                }
+                if done && failed_n > 0 {
+                    let first = page.first_read_error.take().unwrap_or_default();
+                    page.note(
+                        false,
+                        format!("Read all: {failed_n} entries not read, the first {first}"),
+                    );
+                }
             }
             _ => {
                 if let Err(e) = &reply.result {
