@@ -100,12 +100,22 @@ impl NodePage {
         self.log.truncate(LOG_KEPT);
     }
 
+    /// Whether field `i` was typed into and holds something else than the value read.
+    fn changed(&self, i: usize) -> bool {
+        let typed = self.edits.get(i).map_or("", |t| t.trim());
+        let read = match self.values.get(i) {
+            Some(Some(Ok(v))) => Some(v.plain.as_str()),
+            _ => None,
+        };
+        self.dirty.get(i).copied().unwrap_or(false) && read != Some(typed)
+    }
+
     /// The rows whose field holds a changed value: index and its check.
     fn changes(&self) -> Vec<(usize, Result<Vec<u8>, String>)> {
         DICTIONARY
             .iter()
             .enumerate()
-            .filter(|(i, _)| self.dirty.get(*i).copied().unwrap_or(false))
+            .filter(|(i, _)| self.changed(*i))
             .map(|(i, e)| {
                 let text = self.edits.get(i).map_or("", String::as_str);
                 (i, check_value(e, text).map_err(|why| why.to_string()))
@@ -543,14 +553,15 @@ fn entry_row_ui(ui: &mut egui::Ui, page: &mut NodePage, i: usize, e: &Entry) {
     if r.changed() {
         *dirty = true;
     }
-    if *dirty {
-        match check_value(e, text) {
-            Ok(_) => ui.label(RichText::new("to write").color(Color32::from_rgb(90, 150, 230))),
-            Err(why) => ui.label(
-                RichText::new(format!("refused: {why}")).color(Color32::from_rgb(230, 60, 60)),
-            ),
-        };
-    } else {
+    if !page.changed(i) {
         ui.label("");
+        return;
     }
+    let text = page.edits.get(i).map_or("", String::as_str);
+    match check_value(e, text) {
+        Ok(_) => ui.label(RichText::new("to write").color(Color32::from_rgb(90, 150, 230))),
+        Err(why) => {
+            ui.label(RichText::new(format!("refused: {why}")).color(Color32::from_rgb(230, 60, 60)))
+        }
+    };
 }
