@@ -14,6 +14,7 @@
 # release error; the ratio compares it with cyclictest's under the same
 # scheduling. Prints a Markdown table; OUT.json (optional) keeps every number.
 #
+# PAMRIG=FILE measures that pamrig binary instead of building one.
 # Needs cyclictest and stress-ng (Debian: apt-get install rt-tests stress-ng)
 # and the permission for SCHED_FIFO and mlockall (root, or CAP_SYS_NICE and
 # CAP_IPC_LOCK). Not a test: the numbers belong to the machine and its load.
@@ -27,8 +28,12 @@ for tool in cyclictest stress-ng python3; do
         exit 2
     }
 done
-cargo build --release --locked -p pamrig >&2
-pamrig=target/release/pamrig
+# PAMRIG=path/to/pamrig measures that binary instead of building one.
+pamrig=${PAMRIG:-}
+if [ -z "$pamrig" ]; then
+    cargo build --release --locked -p pamrig >&2
+    pamrig=target/release/pamrig
+fi
 dir=$(mktemp -d)
 stress_pid=
 cleanup() {

@@ -26,13 +26,18 @@ impl Rig<'_> {
     /// The GUI on the default built-in rig, nodes booted.
     fn new() -> Self {
         let plant = PlantFile::default_plant().unwrap();
+        Self::on(BuiltinRig::new(&plant, SYNC_PERIOD_S))
+    }
+
+    /// The GUI on `link`, the default plant's rig, nodes booted.
+    fn on(link: BuiltinRig) -> Self {
+        let plant = PlantFile::default_plant().unwrap();
         let options = LiveOptions {
             source: Source::Builtin,
             plant: plant.clone(),
             nominal: None,
             config: ControllerConfig::paper().unwrap(),
         };
-        let link = BuiltinRig::new(&plant, SYNC_PERIOD_S);
         let (mut live, handle) = LiveLoop::on_link(Box::new(link), &options);
         live.run_cycles(50).unwrap();
         let app_options = AppOptions {
@@ -379,6 +384,28 @@ fn foreign_frames_show_in_the_connection_bar_and_recurring_faults_once_with_a_co
         "another transmitter sends SYNC (0x080), an identifier of the host ×5",
     );
     assert_eq!(rig.ui.state().snapshot().state, SessionState::Running);
+}
+
+#[test]
+fn a_rig_paced_on_the_wall_clock_shows_its_sync_timing_in_the_connection_bar() {
+    // In lockstep there is no wall clock to keep, and nothing is shown.
+    let rig = Rig::new();
+    assert!(rig.ui.query_by_label_contains("SYNC p99").is_none());
+    let plant = PlantFile::default_plant().unwrap();
+    let period = std::time::Duration::from_secs_f64(SYNC_PERIOD_S);
+    let paced = BuiltinRig::new(&plant, SYNC_PERIOD_S).paced(pamrig::pacing::Pacer::new(
+        period,
+        std::time::Duration::ZERO,
+    ));
+    let mut rig = Rig::on(paced);
+    rig.run_s(0.2);
+    rig.ui.get_by_label_contains("SYNC p99");
+    rig.ui.get_by_label_contains("overruns");
+    let snapshot = rig.ui.state().snapshot();
+    let timing = snapshot.sync_timing.unwrap();
+    // Booting (50 steps) and 0.2 s (100): every SYNC was paced and counted.
+    assert!((150..=152).contains(&timing.syncs), "{timing:?}");
+    assert_eq!(timing.period_us, 2000.0);
 }
 
 /// The node-settings window open on `node`'s page.

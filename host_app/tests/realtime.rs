@@ -46,9 +46,15 @@ fn paced_rig(spec: &RunSpec) -> BuiltinRig {
 fn check_consistent(t: &SyncTimingReport) {
     let j = &t.sync_jitter_us;
     assert!(j.p50 >= 0.0, "{t:?}");
-    assert!(j.p50 <= j.p99 && j.p99 <= j.p999 && j.p999 <= j.max, "{t:?}");
+    assert!(
+        j.p50 <= j.p99 && j.p99 <= j.p999 && j.p999 <= j.max,
+        "{t:?}"
+    );
     let w = &t.work_us;
-    assert!(w.p50 <= w.p99 && w.p99 <= w.p999 && w.p999 <= w.max, "{t:?}");
+    assert!(
+        w.p50 <= w.p99 && w.p99 <= w.p999 && w.p999 <= w.max,
+        "{t:?}"
+    );
     assert_eq!(t.period_us, 2000.0);
     // Every slot from the first SYNC to the last either had its SYNC or is
     // counted as missed: the count matches the span within one period.
@@ -203,7 +209,11 @@ fn run_json_carries_the_sync_timing_in_real_time_and_nulls_in_lockstep() {
         .args(["--realtime", "--json"])
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let j = &v["sync_jitter_us"];
     for k in ["p50", "p99", "p999", "max"] {
@@ -216,7 +226,10 @@ fn run_json_carries_the_sync_timing_in_real_time_and_nulls_in_lockstep() {
     let out = pamrig().args(SHORT).arg("--json").output().unwrap();
     assert!(out.status.success());
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    assert!(v["sync_jitter_us"].is_null() && v["overruns"].is_null(), "{v}");
+    assert!(
+        v["sync_jitter_us"].is_null() && v["overruns"].is_null(),
+        "{v}"
+    );
 }
 
 #[test]
@@ -249,7 +262,11 @@ fn a_recorded_real_time_run_gives_the_report_its_timing_and_a_histogram() {
         .arg(&log)
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let run: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let figures = dir.join("report");
     let out = pamrig()
@@ -258,7 +275,11 @@ fn a_recorded_real_time_run_gives_the_report_its_timing_and_a_histogram() {
         .arg(&log)
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     // The last /bus holds the whole run's timing.
     assert_eq!(report["sync_timing"], run["sync_timing"], "{report}");
@@ -312,8 +333,14 @@ fn without_the_permission_sched_fifo_is_refused_in_words_and_nothing_is_recorded
     // stays what it is, 0 by default); otherwise run as this user.
     let mut cmd = if is_root() && std::path::Path::new("/usr/bin/setpriv").exists() {
         let mut c = Command::new("/usr/bin/setpriv");
-        c.args(["--bounding-set", "-sys_nice", "--inh-caps", "-sys_nice", "--"])
-            .arg(env!("CARGO_BIN_EXE_pamrig"));
+        c.args([
+            "--bounding-set",
+            "-sys_nice",
+            "--inh-caps",
+            "-sys_nice",
+            "--",
+        ])
+        .arg(env!("CARGO_BIN_EXE_pamrig"));
         c
     } else {
         pamrig()
