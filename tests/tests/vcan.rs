@@ -2,7 +2,8 @@
 //!
 //! Every case here needs an interface `vcan0` that is up, and the release
 //! binaries `pamrig` and `pamrig-sim` beside this test's executable (or in
-//! `PAMRIG_BIN_DIR`). They are ignored in the normal suite; `.ci/run` runs
+//! `PAMRIG_BIN_DIR`); the CANopen case also `python3` (or `PAMRIG_PYTHON`)
+//! with python-canopen 2.4.1. They are ignored in the normal suite; `.ci/run` runs
 //! them with `tests/vcan/vm.sh`, which boots a small VM on a kernel without
 //! CAN:
 //!
@@ -613,5 +614,86 @@ fn canplayer_replays_a_capture_that_pamrig_decodes() {
     assert_eq!(text.lines().count(), frames);
     assert_eq!(errors, 0, "{}", String::from_utf8_lossy(&decoded.stderr));
     assert!(text.contains("\"msg\":\"SAMPLE_1\""));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `pamrig node ARGS --can vcan0`, run to its end.
+fn pamrig_node(args: &[&str]) -> Output {
+    let mut cmd = Command::new(bin("pamrig"));
+    cmd.arg("node").args(args).args(["--can", IFACE]);
+    Proc::spawn("pamrig node", &mut cmd).wait(Duration::from_secs(60))
+}
+
+/// The value of `pamrig node get --node N ENTRY --json`.
+fn node_value(node: &str, entry: &str) -> f64 {
+    let out = pamrig_node(&["get", "--node", node, entry, "--json"]);
+    assert!(
+        out.status.success(),
+        "node {node} {entry}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    json(&out)["value"]
+        .as_f64()
+        .unwrap_or_else(|| panic!("node {node} {entry}: {}", json(&out)))
+}
+
+#[test]
+#[ignore = "needs vcan0: tests/vcan/vm.sh"]
+fn canopen_and_pamrig_node_configure_the_nodes_and_a_power_cycle_keeps_what_was_saved() {
+    let dir = scratch("canopen");
+    let storage = dir.join("nvm");
+    let storage = storage.to_str().unwrap();
+    // Real time: the nodes boot and send heartbeats on their own, as boards do.
+    let sim_args = ["--realtime", "--storage", storage];
+    let (s, _rx) = serving_sim(&sim_args);
+
+    // python-canopen, from the EDS: transfers, aborts, store, reset, read-back (node 2).
+    let python = std::env::var_os("PAMRIG_PYTHON").unwrap_or_else(|| "python3".into());
+    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("vcan/canopen_check.py");
+    let started = Instant::now();
+    let out = Proc::spawn(
+        "canopen_check.py",
+        Command::new(python)
+            .arg(&script)
+            .args(["--iface", IFACE, "--node", "2"]),
+    )
+    .wait(Duration::from_secs(120));
+    eprintln!(
+        "{}{}canopen_check.py took {:?}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr),
+        started.elapsed()
+    );
+    assert!(out.status.success(), "canopen_check.py failed");
+
+    // pamrig's own client over the bus (node 3): set, a refused set, save.
+    let set = pamrig_node(&["set", "--node", "3", "pressure_loop.k3", "6.5", "--json"]);
+    assert!(
+        set.status.success(),
+        "{}",
+        String::from_utf8_lossy(&set.stderr)
+    );
+    assert_eq!(json(&set)["value"].as_f64(), Some(6.5), "{}", json(&set));
+    let refused = pamrig_node(&["set", "--node", "3", "pressure_loop.k3", "600"]);
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert!(!refused.status.success(), "k3 = 600 was taken");
+    assert!(stderr.contains("0x06090031"), "{stderr}");
+    let saved = pamrig_node(&["save", "--node", "3"]);
+    assert!(
+        saved.status.success(),
+        "{}",
+        String::from_utf8_lossy(&saved.stderr)
+    );
+    assert_eq!(node_value("3", "pressure_loop.k3"), 6.5);
+
+    // Power off and on: the nodes boot from their storage files.
+    drop(s);
+    let (_s, _rx) = serving_sim(&sim_args);
+    // What python-canopen stored on node 2 (9.0 was written after the store).
+    assert_eq!(node_value("2", "pressure_loop.k3"), 7.5);
+    assert_eq!(node_value("2", "pressure_loop.k3s"), 12_500.0);
+    // What pamrig node saved on node 3; node 1 never saved: its default.
+    assert_eq!(node_value("3", "pressure_loop.k3"), 6.5);
+    assert_eq!(node_value("1", "pressure_loop.k3"), 5.0);
     let _ = std::fs::remove_dir_all(&dir);
 }
