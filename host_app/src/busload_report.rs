@@ -20,6 +20,11 @@ pub struct BusSetup {
     pub nodes: u8,
     /// Heartbeat period of each node, s; `None` leaves heartbeats out.
     pub heartbeat_period_s: Option<f64>,
+    /// One expedited SDO exchange per cycle (a request `SDO_RX_n` and its
+    /// response `SDO_TX_n`, 8 bytes each), with the node whose pair of
+    /// frames is the longest: e.g. a configuration tool or the host polling
+    /// a live value while the rig runs.
+    pub sdo_per_cycle: bool,
 }
 
 /// Why a setup is refused.
@@ -62,7 +67,7 @@ pub struct FrameLoad {
 pub struct BusLoad {
     /// The setup it was computed for.
     pub setup: BusSetup,
-    /// Frames sent once per SYNC cycle.
+    /// Frames sent once per SYNC cycle (the SDO exchange's last, if any).
     pub cycle: Vec<FrameLoad>,
     /// Heartbeat frames (one per node per heartbeat period).
     pub heartbeats: Vec<FrameLoad>,
@@ -152,6 +157,24 @@ pub fn compute(setup: BusSetup) -> Result<BusLoad, SetupError> {
             .iter()
             .map(|&n| frame_load(&setup, MessageKind::Setpoint, n)),
     );
+    if setup.sdo_per_cycle {
+        // The pair with the most bits: in the worst case the identifier's
+        // header stuffing differs from node to node.
+        let pair = |&n: &NodeId| {
+            [
+                frame_load(&setup, MessageKind::SdoRequest, n),
+                frame_load(&setup, MessageKind::SdoResponse, n),
+            ]
+        };
+        let bits = |p: &[FrameLoad; 2]| p.iter().map(|f| f.duration_s).sum::<f64>();
+        let mut costliest = pair(&first);
+        for p in nodes.iter().skip(1).map(pair) {
+            if bits(&p) > bits(&costliest) {
+                costliest = p;
+            }
+        }
+        cycle.extend(costliest);
+    }
     let heartbeats: Vec<FrameLoad> = match setup.heartbeat_period_s {
         Some(_) => nodes
             .iter()
@@ -183,7 +206,16 @@ pub fn to_text(load: &BusLoad) -> String {
             s.bitrate_bps, d
         ),
     };
-    let _ = writeln!(out, "{bus}, SYNC at {} Hz, {} nodes", s.rate_hz, s.nodes);
+    let sdo = if s.sdo_per_cycle {
+        ", one expedited SDO exchange per cycle"
+    } else {
+        ""
+    };
+    let _ = writeln!(
+        out,
+        "{bus}, SYNC at {} Hz, {} nodes{sdo}",
+        s.rate_hz, s.nodes
+    );
     let _ = writeln!(
         out,
         "worst case over all payloads, bit stuffing and 3-bit intermission included"
@@ -250,6 +282,7 @@ pub fn to_json(load: &BusLoad) -> serde_json::Value {
         "bitrate_bps": load.setup.bitrate_bps,
         "fd_data_bitrate_bps": load.setup.fd_data_bitrate_bps,
         "nodes": load.setup.nodes,
+        "sdo_per_cycle": load.setup.sdo_per_cycle,
         "cycle": load.cycle.iter().map(frame).collect::<Vec<_>>(),
         "heartbeats": load.heartbeats.iter().map(frame).collect::<Vec<_>>(),
         "cycle_time_s": load.cycle_time_s,
@@ -270,6 +303,7 @@ mod tests {
             fd_data_bitrate_bps: None,
             nodes: 3,
             heartbeat_period_s: None,
+            sdo_per_cycle: false,
         }
     }
 
@@ -356,5 +390,76 @@ mod tests {
             })
             .contains("--data-bitrate")
         );
+    }
+
+    #[test]
+    fn an_sdo_exchange_per_cycle_adds_its_two_frames_as_counted_by_hand() {
+        let plain = compute(classic(500.0)).unwrap();
+        let with_sdo = compute(BusSetup {
+            sdo_per_cycle: true,
+            ..classic(500.0)
+        })
+        .unwrap();
+        let names: Vec<&str> = with_sdo.cycle[7..]
+            .iter()
+            .map(|f| f.name.as_str())
+            .collect();
+        assert_eq!(names, ["SDO_RX_1", "SDO_TX_1"]);
+        // SDO_RX_1 (0x601), by hand: SOF 0, identifier 110 0000 0001,
+        // RTR IDE r0 000, DLC 1000: 19 header bits. The identifier's eight
+        // zeros take one stuff bit (a 1) after the fifth; the header then
+        // ends "... 1 000 1 000", on a run of three zeros. The 64 data and
+        // 15 CRC bits are taken as free: two more zeros complete that run
+        // (a stuff bit), and every stuff bit then starts a run that four
+        // free bits complete: 1 + floor((79 - 2) / 4) = 20 stuff bits.
+        // With the 13 unstuffed trailer bits: 19 + 1 + 79 + 20 + 13 = 132.
+        // SDO_TX_1 (0x581 = 101 1000 0001): its six zeros stuff once too,
+        // and it ends on the same three zeros: 132 as well.
+        let rx = &with_sdo.cycle[7];
+        let tx = &with_sdo.cycle[8];
+        assert_eq!((rx.id, rx.len, rx.nominal_bits), (0x601, 8, 132));
+        assert_eq!((tx.id, tx.len, tx.nominal_bits), (0x581, 8, 132));
+        // The bound for an 8-byte frame, 135 bits, is above both.
+        assert_eq!(rx.bound_bits, Some(135));
+        // 264 more bits per cycle: at 1 Mbit/s and 500 Hz, 13.2 points of load.
+        let added = with_sdo.cycle_load_percent - plain.cycle_load_percent;
+        assert!(
+            (added - 264.0 * 500.0 / 1e6 * 100.0).abs() < 1e-9,
+            "{added}"
+        );
+        let bits = |l: &BusLoad| l.cycle.iter().map(|f| f.nominal_bits).sum::<u32>();
+        assert_eq!(bits(&with_sdo), bits(&plain) + 264);
+        assert!(to_text(&with_sdo).contains("SDO_TX_1"));
+        assert!(to_text(&with_sdo).contains("one expedited SDO exchange per cycle"));
+        let j = to_json(&with_sdo);
+        assert_eq!(j["sdo_per_cycle"], true);
+        assert_eq!(j["cycle"].as_array().unwrap().len(), 9);
+        assert_eq!(j["cycle_load_percent"], with_sdo.cycle_load_percent);
+    }
+
+    #[test]
+    fn the_sdo_exchange_is_the_costliest_nodes_on_any_bus() {
+        for nodes in 1..=16 {
+            for fd in [None, Some(2e6)] {
+                let setup = BusSetup {
+                    nodes,
+                    fd_data_bitrate_bps: fd,
+                    sdo_per_cycle: true,
+                    ..classic(500.0)
+                };
+                let load = compute(setup).unwrap();
+                let [rx, tx] = [
+                    &load.cycle[1 + 2 * usize::from(nodes)],
+                    load.cycle.last().unwrap(),
+                ];
+                let chosen = rx.duration_s + tx.duration_s;
+                for n in (1..=nodes).filter_map(NodeId::new) {
+                    let other = frame_load(&setup, MessageKind::SdoRequest, n).duration_s
+                        + frame_load(&setup, MessageKind::SdoResponse, n).duration_s;
+                    assert!(other <= chosen, "node {n}, {nodes} nodes, fd {fd:?}");
+                }
+                assert_eq!(rx.id - 0x600, tx.id - 0x580);
+            }
+        }
     }
 }

@@ -68,6 +68,9 @@ enum Command {
         /// Heartbeat period of each node, ms (0 leaves heartbeats out).
         #[arg(long, default_value_t = 100.0)]
         heartbeat_ms: f64,
+        /// Add one expedited SDO exchange (request and response) to every cycle.
+        #[arg(long)]
+        sdo_per_cycle: bool,
         /// Print JSON instead of the table.
         #[arg(long)]
         json: bool,
@@ -203,6 +206,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             data_bitrate,
             nodes,
             heartbeat_ms,
+            sdo_per_cycle,
             json,
         }) => {
             let setup = BusSetup {
@@ -211,6 +215,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 fd_data_bitrate_bps: if fd { data_bitrate } else { None },
                 nodes,
                 heartbeat_period_s: (heartbeat_ms != 0.0).then_some(heartbeat_ms * 1e-3),
+                sdo_per_cycle,
             };
             let load = busload_report::compute(setup)?;
             let text = if json {
