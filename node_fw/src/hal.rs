@@ -1,15 +1,17 @@
 //! The hardware a node runs on, as traits: transducers, valves, a monotonic clock and CAN.
 //!
 //! [`service`] is the body of the firmware's main loop: it reads the clock,
-//! drains the CAN receiver, runs the node, drives the valves and sends what
-//! the node has to say. An MCU board implements these traits over its ADC,
-//! GPIO, timer and CAN peripheral; the tests implement them in memory.
+//! drains the CAN receiver, runs the node, drives the valves, sends what
+//! the node has to say and then writes a save requested over SDO to the
+//! storage. An MCU board implements these traits over its ADC, GPIO, timer,
+//! CAN peripheral and flash; the tests implement them in memory.
 
 use embedded_can::nb::Can;
 use pamrig_protocol::embedded_can;
 use pamrig_protocol::embedded_can::Frame;
 
 use crate::node::{Node, SensorFault};
+use crate::storage::Storage;
 
 /// The pressure transducer.
 ///
@@ -48,7 +50,7 @@ pub trait MonotonicClock {
 }
 
 /// Everything [`service`] drives.
-pub struct Hardware<'a, P, L, F, E, C, B> {
+pub struct Hardware<'a, P, L, F, E, C, B, S> {
     /// Pressure transducer.
     pub pressure: &'a mut P,
     /// Length transducer.
@@ -61,12 +63,19 @@ pub struct Hardware<'a, P, L, F, E, C, B> {
     pub clock: &'a mut C,
     /// CAN controller.
     pub can: &'a mut B,
+    /// The two pages the node's settings are saved in (a flash page each on
+    /// a board; [`RamStorage`](crate::storage::RamStorage) where a save
+    /// only has to last until power-off).
+    pub storage: &'a mut S,
 }
 
 /// One pass of the main loop. Frames the node cannot decode are counted by
 /// the node; frames the controller refuses to send stay queued in the node
-/// for the next pass. Returns the number of frames received.
-pub fn service<P, L, F, E, C, B>(node: &mut Node, hw: Hardware<'_, P, L, F, E, C, B>) -> usize
+/// for the next pass. A save or restore requested over SDO in this pass is
+/// written last, once its SDO response has been handed to the controller
+/// ([`Node::service_storage`]); a write takes as long as the storage does
+/// (a flash page erase on a board). Returns the number of frames received.
+pub fn service<P, L, F, E, C, B, S>(node: &mut Node, hw: Hardware<'_, P, L, F, E, C, B, S>) -> usize
 where
     P: PressureSensor,
     L: LengthSensor,
@@ -74,6 +83,7 @@ where
     E: Valve,
     C: MonotonicClock,
     B: Can,
+    S: Storage,
 {
     let now_us = hw.clock.now_us();
     let mut received = 0;
@@ -112,5 +122,6 @@ where
             Err(_) => break,
         }
     }
+    node.service_storage(hw.storage);
     received
 }

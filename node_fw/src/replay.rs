@@ -37,6 +37,7 @@ use pamrig_protocol::embedded_can::{self, ExtendedId, Frame, Id, StandardId};
 use crate::config::{NodeConfig, SafeState};
 use crate::hal::{self, Hardware, LengthSensor, MonotonicClock, PressureSensor, Valve};
 use crate::node::{Node, SensorFault};
+use crate::storage::RamStorage;
 
 /// The recording's first four bytes.
 pub const MAGIC: [u8; 4] = *b"PNI1";
@@ -674,6 +675,10 @@ pub struct Replay<'a> {
     passes: Passes<'a>,
     fill: Solenoid,
     exhaust: Solenoid,
+    /// Where its saves go: RAM. Writing a page sends nothing, so the events
+    /// stay those of the host build's rig, whose nodes without storage
+    /// files keep a save in memory only.
+    storage: RamStorage,
     last: Option<(bool, bool)>,
 }
 
@@ -685,6 +690,7 @@ impl<'a> Replay<'a> {
             passes: recording.passes(),
             fill: Solenoid::default(),
             exhaust: Solenoid::default(),
+            storage: RamStorage::new(),
             last: None,
         }
     }
@@ -731,6 +737,7 @@ impl<'a> Replay<'a> {
                 exhaust: &mut self.exhaust,
                 clock: &mut Fixed(now_us),
                 can: &mut port,
+                storage: &mut self.storage,
             },
         );
         around_service(false);

@@ -62,6 +62,55 @@ pub trait Storage {
     fn write_page(&mut self, page: Page, data: &[u8; PAGE_LEN]) -> Result<(), Self::Error>;
 }
 
+/// Two pages in RAM, blank at power-up: a save lasts until power-off. For
+/// a node without non-volatile memory (the replay, a board before its
+/// flash storage) and for tests.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct RamStorage {
+    pages: [[u8; PAGE_LEN]; 2],
+}
+
+impl RamStorage {
+    /// Both pages blank (erased flash reads `0xFF`).
+    pub const fn new() -> Self {
+        Self {
+            pages: [[0xFF; PAGE_LEN]; 2],
+        }
+    }
+
+    /// A page as it is now.
+    pub fn page(&self, page: Page) -> &[u8; PAGE_LEN] {
+        match page {
+            Page::A => &self.pages[0],
+            Page::B => &self.pages[1],
+        }
+    }
+}
+
+impl Default for RamStorage {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Storage for RamStorage {
+    type Error = core::convert::Infallible;
+
+    fn read_page(&mut self, page: Page, out: &mut [u8; PAGE_LEN]) -> Result<(), Self::Error> {
+        *out = *self.page(page);
+        Ok(())
+    }
+
+    fn write_page(&mut self, page: Page, data: &[u8; PAGE_LEN]) -> Result<(), Self::Error> {
+        let i = match page {
+            Page::A => 0,
+            Page::B => 1,
+        };
+        self.pages[i] = *data;
+        Ok(())
+    }
+}
+
 /// Why a page was not loaded.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum PageError {

@@ -210,3 +210,107 @@ fn a_page_with_a_value_outside_its_range_is_refused_whole() {
 fn crc32_is_the_ieee_one() {
     assert_eq!(crc32(b"123456789"), 0xCBF4_3926);
 }
+
+/// In-memory hardware for `hal::service`: fixed readings, a clock, a port.
+mod fake {
+    use pamrig_node_fw::hal::{LengthSensor, MonotonicClock, PressureSensor, Valve};
+    use pamrig_node_fw::node::SensorFault;
+    use pamrig_protocol::MemFrame;
+    use pamrig_protocol::embedded_can;
+
+    pub(crate) struct Reading(pub(crate) f32);
+    impl PressureSensor for Reading {
+        fn read_pa(&mut self) -> Result<f32, SensorFault> {
+            Ok(self.0)
+        }
+    }
+    impl LengthSensor for Reading {
+        fn read_contraction_m(&mut self) -> Result<f32, SensorFault> {
+            Ok(self.0)
+        }
+    }
+    pub(crate) struct Solenoid;
+    impl Valve for Solenoid {
+        fn set_open(&mut self, _open: bool) {}
+    }
+    pub(crate) struct Clock(pub(crate) u64);
+    impl MonotonicClock for Clock {
+        fn now_us(&mut self) -> u64 {
+            self.0
+        }
+    }
+    #[derive(Default)]
+    pub(crate) struct Port {
+        pub(crate) rx: Vec<MemFrame>,
+        pub(crate) tx: Vec<MemFrame>,
+    }
+    impl embedded_can::nb::Can for Port {
+        type Frame = MemFrame;
+        type Error = core::convert::Infallible;
+        fn transmit(&mut self, f: &MemFrame) -> nb::Result<Option<MemFrame>, Self::Error> {
+            self.tx.push(f.clone());
+            Ok(None)
+        }
+        fn receive(&mut self) -> nb::Result<MemFrame, Self::Error> {
+            if self.rx.is_empty() {
+                Err(nb::Error::WouldBlock)
+            } else {
+                Ok(self.rx.remove(0))
+            }
+        }
+    }
+}
+
+#[test]
+fn the_main_loop_body_writes_a_save_requested_over_sdo_after_answering_it() {
+    use pamrig_node_fw::hal::{Hardware, service};
+    let mut storage = RamStorage::blank();
+    let mut node = Node::boot_from(defaults(), &mut storage);
+    let (mut p, mut x) = (fake::Reading(2e5), fake::Reading(0.06));
+    let mut port = fake::Port::default();
+    let mut pass = |node: &mut Node, storage: &mut RamStorage, port: &mut fake::Port, t: u64| {
+        service(
+            node,
+            Hardware {
+                pressure: &mut p,
+                length: &mut x,
+                fill: &mut fake::Solenoid,
+                exhaust: &mut fake::Solenoid,
+                clock: &mut fake::Clock(t),
+                can: port,
+                storage,
+            },
+        );
+    };
+    pass(&mut node, &mut storage, &mut port, 0);
+    let download = |index: u16, subindex: u8, value: &[u8]| -> MemFrame {
+        let data = Initiate::Expedited(Expedited::new(value).unwrap());
+        let r = SdoRequest::InitiateDownload {
+            index,
+            subindex,
+            data,
+        };
+        Message::SdoRequest(me(), SdoFrame::from(r))
+            .encode()
+            .unwrap()
+            .frame
+    };
+    port.rx.push(download(0x2000, 1, &6.5f32.to_le_bytes()));
+    port.rx.push(download(0x1010, 1, b"save"));
+    port.tx.clear();
+    pass(&mut node, &mut storage, &mut port, 500);
+    // Both answers went out in the pass that wrote the page.
+    let answers = port
+        .tx
+        .iter()
+        .filter(|f| matches!(f.id(), pamrig_protocol::embedded_can::Id::Standard(s) if s.as_raw() == 0x581))
+        .count();
+    assert_eq!(answers, 2);
+    assert_eq!(storage.writes, [Page::A]);
+    assert!(check_page(&storage.pages[0]).is_ok());
+    // The next power-up runs the saved K3; a pass without a request writes nothing.
+    pass(&mut node, &mut storage, &mut port, 1000);
+    assert_eq!(storage.writes, [Page::A]);
+    let booted = Node::boot_from(defaults(), &mut storage);
+    assert_eq!(booted.config().gains.k3_per_s, 6.5);
+}

@@ -41,6 +41,7 @@ use pamrig_node_fw::board::node_id;
 use pamrig_node_fw::config::NodeConfig;
 use pamrig_node_fw::hal::{self, Hardware, MonotonicClock};
 use pamrig_node_fw::node::Node;
+use pamrig_node_fw::storage::RamStorage;
 use pamrig_protocol::NmtState;
 use panic_probe as _;
 use static_cell::StaticCell;
@@ -151,7 +152,9 @@ async fn main(_spawner: Spawner) {
     };
     let mut node_config = NodeConfig::new(id_node);
     node_config.safe_state = SAFE_STATE;
-    let mut node = Node::new(node_config);
+    // RAM until the board has a flash storage: a save lasts until power-off.
+    let mut storage = RamStorage::new();
+    let mut node = Node::boot_from(node_config, &mut storage);
     info!(
         "pamrig node {}: protocol {}, {} conversions per reading",
         id_node.get(),
@@ -237,6 +240,7 @@ async fn main(_spawner: Spawner) {
                 exhaust: &mut exhaust,
                 clock: &mut clock,
                 can: &mut can,
+                storage: &mut storage,
             },
         );
         watchdog.pet();
