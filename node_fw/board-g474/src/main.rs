@@ -4,8 +4,9 @@
 //! that gives [`hal::service`] its hardware and calls it from the main
 //! loop. FDCAN1 at 1 Mbit/s ([`can`]), the two transducers on ADC1 and ADC2
 //! with hardware oversampling ([`sensors`]), the two valves on GPIOs
-//! ([`valves`]), embassy-time's 1 MHz clock, the independent watchdog, and
-//! the node id from jumpers. The pin map and the wiring are in
+//! ([`valves`]), embassy-time's 1 MHz clock, the independent watchdog, the
+//! saved settings in the last two flash pages ([`flash_storage`]), and the
+//! node id from jumpers. The pin map and the wiring are in
 //! docs/hardware.md.
 //!
 //! Order at boot: clocks, then the valves into the configured safe state
@@ -19,6 +20,7 @@
 
 mod can;
 mod config;
+mod flash_storage;
 mod sensors;
 mod valves;
 
@@ -29,6 +31,7 @@ use defmt_rtt as _;
 use embassy_executor::Spawner;
 use embassy_futures::select::select;
 use embassy_stm32::adc::Adc;
+use embassy_stm32::flash::Flash;
 use embassy_stm32::gpio::{Input, Level, Output, Pull, Speed};
 use embassy_stm32::peripherals::FDCAN1;
 use embassy_stm32::time::Hertz;
@@ -41,7 +44,6 @@ use pamrig_node_fw::board::node_id;
 use pamrig_node_fw::config::NodeConfig;
 use pamrig_node_fw::hal::{self, Hardware, MonotonicClock};
 use pamrig_node_fw::node::Node;
-use pamrig_node_fw::storage::RamStorage;
 use pamrig_protocol::NmtState;
 use panic_probe as _;
 use static_cell::StaticCell;
@@ -51,6 +53,7 @@ use crate::config::{
     BUS_OFF, CAN_CLOCK_HZ, DEFAULT_NODE_ID, IWDG_TIMEOUT_US, LENGTH, OVERSAMPLER, PRESSURE,
     SAFE_STATE, TIMING_REPORT_US,
 };
+use crate::flash_storage::FlashStorage;
 use crate::sensors::{Length, Pressure, adc_config};
 use crate::valves::{ValveOutput, safe_openings};
 
@@ -152,8 +155,8 @@ async fn main(_spawner: Spawner) {
     };
     let mut node_config = NodeConfig::new(id_node);
     node_config.safe_state = SAFE_STATE;
-    // RAM until the board has a flash storage: a save lasts until power-off.
-    let mut storage = RamStorage::new();
+    // The saved settings, in the two flash pages memory.x reserves.
+    let mut storage = FlashStorage::new(Flash::new_blocking(p.FLASH));
     let mut node = Node::boot_from(node_config, &mut storage);
     info!(
         "pamrig node {}: protocol {}, {} conversions per reading",
@@ -231,6 +234,9 @@ async fn main(_spawner: Spawner) {
             }
         }
 
+        // A pass that writes a save stands still for a flash page erase:
+        // the watchdog's whole timeout is left for it.
+        watchdog.pet();
         hal::service(
             &mut node,
             Hardware {
