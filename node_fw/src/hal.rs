@@ -71,10 +71,11 @@ pub struct Hardware<'a, P, L, F, E, C, B, S> {
 
 /// One pass of the main loop. Frames the node cannot decode are counted by
 /// the node; frames the controller refuses to send stay queued in the node
-/// for the next pass. A save or restore requested over SDO in this pass is
-/// written last, once its SDO response has been handed to the controller
-/// ([`Node::service_storage`]); a write takes as long as the storage does
-/// (a flash page erase on a board). Returns the number of frames received.
+/// for the next pass. A save or restore requested over SDO is written last
+/// ([`Node::service_storage`]), and only in a pass whose frames the
+/// controller took in full, so its SDO response is on its way before the
+/// write, which takes as long as the storage does (a flash page erase on a
+/// board). Returns the number of frames received.
 pub fn service<P, L, F, E, C, B, S>(node: &mut Node, hw: Hardware<'_, P, L, F, E, C, B, S>) -> usize
 where
     P: PressureSensor,
@@ -122,6 +123,8 @@ where
             Err(_) => break,
         }
     }
-    node.service_storage(hw.storage);
+    if node.peek_transmit().is_none() {
+        node.service_storage(hw.storage);
+    }
     received
 }

@@ -239,15 +239,20 @@ mod fake {
             self.0
         }
     }
+    /// `full`: the controller refuses every frame.
     #[derive(Default)]
     pub(crate) struct Port {
         pub(crate) rx: Vec<MemFrame>,
         pub(crate) tx: Vec<MemFrame>,
+        pub(crate) full: bool,
     }
     impl embedded_can::nb::Can for Port {
         type Frame = MemFrame;
         type Error = core::convert::Infallible;
         fn transmit(&mut self, f: &MemFrame) -> nb::Result<Option<MemFrame>, Self::Error> {
+            if self.full {
+                return Err(nb::Error::WouldBlock);
+            }
             self.tx.push(f.clone());
             Ok(None)
         }
@@ -298,6 +303,11 @@ fn the_main_loop_body_writes_a_save_requested_over_sdo_after_answering_it() {
     port.rx.push(download(0x2000, 1, &6.5f32.to_le_bytes()));
     port.rx.push(download(0x1010, 1, b"save"));
     port.tx.clear();
+    // While the controller takes no frame, the answers wait and so does the write.
+    port.full = true;
+    pass(&mut node, &mut storage, &mut port, 500);
+    assert!(storage.writes.is_empty());
+    port.full = false;
     pass(&mut node, &mut storage, &mut port, 500);
     // Both answers went out in the pass that wrote the page.
     let answers = port
