@@ -251,9 +251,13 @@ pub struct SyncTiming {
     recent_errors_us: Vec<f32>,
 }
 
+/// Three significant digits from 1 ns to 60 s: a few tens of kB.
+// The bounds are constants that satisfy hdrhistogram's rules (low ≥ 1,
+// high ≥ 2·low, at most 5 significant digits): it cannot fail, and every
+// test that records a release constructs one.
+#[allow(clippy::expect_used)]
 fn histogram() -> Histogram<u64> {
-    // Three significant digits from 1 ns to 60 s: a few tens of kB.
-    Histogram::new_with_bounds(1, HIST_MAX_NS, 3).unwrap_or_else(|_| Histogram::new(3).unwrap())
+    Histogram::new_with_bounds(1, HIST_MAX_NS, 3).expect("constant, valid histogram bounds")
 }
 
 fn percentiles(h: &Histogram<u64>) -> Percentiles {
