@@ -672,6 +672,21 @@ pub(crate) mod figures {
             .collect()
     }
 
+    /// The series' legend in the upper right corner, in a white box, its
+    /// labels `font_px` high: the same on every figure.
+    pub(crate) fn legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
+        chart: &mut ChartContext<'a, DB, CT>,
+        font_px: u32,
+    ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .label_font(("sans-serif", font_px))
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()
+    }
+
     fn draw<DB: DrawingBackend>(
         root: &DrawingArea<DB, Shift>,
         fig: &Figure,
@@ -726,13 +741,7 @@ pub(crate) mod figures {
                 }
             }
             if panel.series.len() > 1 {
-                chart
-                    .configure_series_labels()
-                    .background_style(WHITE.mix(0.8))
-                    .border_style(BLACK)
-                    .label_font(("sans-serif", 13))
-                    .position(SeriesLabelPosition::UpperRight)
-                    .draw()?;
+                legend(&mut chart, 13)?;
             }
         }
         root.present()
@@ -882,13 +891,7 @@ pub(crate) mod figures {
                 period_us * 1e-3
             ))
             .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], red));
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 13))
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()?;
+        legend(&mut chart, 13)?;
         root.present()
     }
 }

@@ -192,6 +192,27 @@ fn pamrig() -> Command {
     Command::new(env!("CARGO_BIN_EXE_pamrig"))
 }
 
+/// Runs pamrig with `args` (each an argument, paths too), which must
+/// succeed, and reads the JSON it prints.
+fn pamrig_json<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> serde_json::Value {
+    let out = pamrig().args(args).output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+/// [`SHORT`] followed by `more`.
+fn short_run<'a>(more: &[&'a std::ffi::OsStr]) -> Vec<&'a std::ffi::OsStr> {
+    SHORT
+        .iter()
+        .map(std::ffi::OsStr::new)
+        .chain(more.iter().copied())
+        .collect()
+}
+
 const SHORT: [&str; 7] = [
     "run",
     "--duration-s",
@@ -204,17 +225,7 @@ const SHORT: [&str; 7] = [
 
 #[test]
 fn run_json_carries_the_sync_timing_in_real_time_and_nulls_in_lockstep() {
-    let out = pamrig()
-        .args(SHORT)
-        .args(["--realtime", "--json"])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = pamrig_json(&short_run(&["--realtime".as_ref(), "--json".as_ref()]));
     let j = &v["sync_jitter_us"];
     for k in ["p50", "p99", "p999", "max"] {
         assert!(j[k].as_f64().is_some(), "{k}: {v}");
@@ -223,9 +234,7 @@ fn run_json_carries_the_sync_timing_in_real_time_and_nulls_in_lockstep() {
     assert!(v["max_sync_gap_us"].as_f64().unwrap() >= 1900.0, "{v}");
     assert_eq!(v["realtime"], true);
 
-    let out = pamrig().args(SHORT).arg("--json").output().unwrap();
-    assert!(out.status.success());
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = pamrig_json(&short_run(&["--json".as_ref()]));
     assert!(
         v["sync_jitter_us"].is_null() && v["overruns"].is_null(),
         "{v}"
@@ -256,31 +265,20 @@ fn a_recorded_real_time_run_gives_the_report_its_timing_and_a_histogram() {
     let dir = std::env::temp_dir().join(format!("pamrig-rt-report-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let log = dir.join("run.mcap");
-    let out = pamrig()
-        .args(SHORT)
-        .args(["--realtime", "--json", "--log"])
-        .arg(&log)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let run: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let run = pamrig_json(&short_run(&[
+        "--realtime".as_ref(),
+        "--json".as_ref(),
+        "--log".as_ref(),
+        log.as_os_str(),
+    ]));
     let figures = dir.join("report");
-    let out = pamrig()
-        .args(["report", "--json", "--out"])
-        .arg(&figures)
-        .arg(&log)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let report = pamrig_json(&[
+        "report".as_ref(),
+        "--json".as_ref(),
+        "--out".as_ref(),
+        figures.as_os_str(),
+        log.as_os_str(),
+    ]);
     // The last /bus holds the whole run's timing.
     assert_eq!(report["sync_timing"], run["sync_timing"], "{report}");
     for name in ["sync_jitter.png", "sync_jitter.svg"] {
@@ -288,21 +286,20 @@ fn a_recorded_real_time_run_gives_the_report_its_timing_and_a_histogram() {
         assert!(len > 5_000, "{name}: {len} bytes");
     }
     // A lockstep recording has no timing and no histogram.
-    let out = pamrig()
-        .args(SHORT)
-        .args(["--log"])
-        .arg(&log)
-        .output()
-        .unwrap();
-    assert!(out.status.success());
+    let run = pamrig_json(&short_run(&[
+        "--json".as_ref(),
+        "--log".as_ref(),
+        log.as_os_str(),
+    ]));
+    assert!(run["sync_timing"].is_null(), "{run}");
     let lockstep = dir.join("lockstep");
-    let out = pamrig()
-        .args(["report", "--json", "--out"])
-        .arg(&lockstep)
-        .arg(&log)
-        .output()
-        .unwrap();
-    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let report = pamrig_json(&[
+        "report".as_ref(),
+        "--json".as_ref(),
+        "--out".as_ref(),
+        lockstep.as_os_str(),
+        log.as_os_str(),
+    ]);
     assert!(report["sync_timing"].is_null(), "{report}");
     assert!(!lockstep.join("sync_jitter.png").exists());
     std::fs::remove_dir_all(&dir).ok();

@@ -12,7 +12,7 @@ use super::PlantResult;
 use super::summary::INDEXES;
 use crate::control::config::ControllerKind;
 use crate::report::ReportError;
-use crate::report::figures::{COLORS, Y_TICKS, ensure_font, range, tick_step};
+use crate::report::figures::{COLORS, Y_TICKS, ensure_font, legend, range, tick_step};
 
 const SIZE_PX: (u32, u32) = (1500, 1000);
 
@@ -181,13 +181,7 @@ fn against_parameters<DB: DrawingBackend>(
                 .legend(move |(x, y)| Circle::new((x + 10, y), 3, color.filled()));
         }
         if key.as_str() == keys[0].as_str() && controllers.len() > 1 {
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.8))
-                .border_style(BLACK)
-                .label_font(("sans-serif", 11))
-                .position(SeriesLabelPosition::UpperRight)
-                .draw()?;
+            legend(&mut chart, 11)?;
         }
     }
     root.present()
