@@ -70,7 +70,8 @@ fn sleep_until_ns(deadline_ns: u64) {
 pub struct Slot {
     /// When the SYNC is due, ns (`CLOCK_MONOTONIC`).
     pub ideal_ns: u64,
-    /// The loop was ready only after the slot: the cycle before overran.
+    /// The loop was ready only after the slot: the SYNC goes out at once,
+    /// late (a late wake-up or a long cycle before it).
     pub late: bool,
     /// Whole slots that passed with no SYNC before this one was sent.
     pub missed: u64,
@@ -90,11 +91,6 @@ impl Schedule {
             period_ns: (period.as_nanos() as u64).max(1),
             next_ns: None,
         }
-    }
-
-    /// The period, ns.
-    pub fn period_ns(&self) -> u64 {
-        self.period_ns
     }
 
     /// The slot of the next SYNC for a loop ready at `now_ns`; the grid
@@ -148,11 +144,6 @@ impl Pacer {
             schedule: Schedule::new(period),
             spin_ns: spin.as_nanos() as u64,
         }
-    }
-
-    /// The period.
-    pub fn period(&self) -> Duration {
-        Duration::from_nanos(self.schedule.period_ns())
     }
 
     /// Waits for the next slot (at once if it has passed) and says how the

@@ -137,11 +137,6 @@ fn cpus_in_words(set: &CpuSet) -> String {
 }
 
 impl RtOptions {
-    /// Whether anything is asked.
-    pub fn is_empty(&self) -> bool {
-        self.priority.is_none() && self.cpu.is_none()
-    }
-
     /// Applies every setting to the calling thread (and, for the memory
     /// lock, its process), or none.
     pub fn apply(&self) -> Result<RtApplied, RtError> {

@@ -145,11 +145,6 @@ impl BuiltinRig {
         self
     }
 
-    /// Whether SYNC waits for the wall clock ([`BuiltinRig::paced`]).
-    pub fn is_paced(&self) -> bool {
-        self.pacer.is_some()
-    }
-
     /// Bus load over the last 100 ms of simulated time, percent of 1 Mbit/s.
     pub fn load_percent(&self) -> f64 {
         self.load_pct
@@ -966,9 +961,9 @@ impl Session {
     /// without a run, or with `reference` `None`, the valves are held closed.
     pub fn cycle(&mut self, reference: Option<&Reference>) -> Result<Cycle, SessionError> {
         if let Some(release) = self.link.pace() {
-            let period = Duration::from_secs_f64(self.supervision.sync_period_s.max(1e-6));
+            let period_s = self.supervision.sync_period_s;
             self.timing
-                .get_or_insert_with(|| SyncTiming::new(period))
+                .get_or_insert_with(|| SyncTiming::new(Duration::from_secs_f64(period_s.max(1e-6))))
                 .record(&release);
         }
         let sync = self.sync;
