@@ -64,6 +64,7 @@ fn main() -> anyhow::Result<()> {
         amplitude_rad: [3f64.to_radians(), 5f64.to_radians()],
         period_s: 5.0,
         phase_rad: [0.0, 0.0],
+        start_ramp_s: pamrig_control::trajectory::DEFAULT_START_RAMP_S,
     };
     let mut spec = RunSpec::paper(ControllerKind::Diarc, trajectory, plant, duration_s)?;
     spec.settle = Settle::fixed(0.5);

@@ -1,6 +1,6 @@
 //! The trajectory and settle options `pamrig run` and `pamrig campaign` share.
 
-use pamrig_control::trajectory::Trajectory;
+use pamrig_control::trajectory::{DEFAULT_START_RAMP_S, Trajectory};
 use pamrig_experiment::stepper::Settle;
 
 /// Which desired posture.
@@ -23,6 +23,11 @@ pub(crate) struct TrajectoryArgs {
     /// Period of the sine, s.
     #[arg(long, default_value_t = 15.0, allow_negative_numbers = true)]
     pub(crate) period_s: f64,
+    /// The sines start from rest: over this long the posture's deviation
+    /// from its start is faded in by a C³ smooth step (0: the sine starts at
+    /// full speed, its velocity stepping), s.
+    #[arg(long, value_name = "S", default_value_t = DEFAULT_START_RAMP_S, allow_negative_numbers = true)]
+    pub(crate) start_ramp_s: f64,
     /// When the step starts, s after the trajectory's start.
     #[arg(
         long,
@@ -56,7 +61,8 @@ pub(crate) struct TrajectoryArgs {
 }
 
 /// The flag that sets each field a trajectory's check may name.
-const FLAGS: [(&str, &str); 7] = [
+const FLAGS: [(&str, &str); 8] = [
+    ("start_ramp_s", "--start-ramp-s"),
     ("amplitude_rad", "--amp-deg"),
     ("to_rad", "--amp-deg"),
     ("period_s", "--period-s"),
@@ -78,6 +84,7 @@ impl TrajectoryArgs {
                 amplitude_rad: [ax, ay],
                 period_s: self.period_s,
                 phase_rad: [0.0, 0.0],
+                start_ramp_s: self.start_ramp_s,
             },
             TrajectoryArg::Step => Trajectory::SmoothStep {
                 from_rad: [0.0, 0.0],
@@ -85,7 +92,9 @@ impl TrajectoryArgs {
                 start_s: self.step_start_s,
                 duration_s: self.step_duration_s,
             },
-            TrajectoryArg::Varying => Trajectory::paper_varying(),
+            TrajectoryArg::Varying => {
+                Trajectory::paper_varying().with_start_ramp_s(self.start_ramp_s)
+            }
         };
         trajectory
             .validate()

@@ -31,6 +31,7 @@ fn spec(duration_s: f64) -> RunSpec {
             amplitude_rad: [3f64.to_radians(), 5f64.to_radians()],
             period_s: 15.0,
             phase_rad: [0.0, 0.0],
+            start_ramp_s: pamrig_control::trajectory::DEFAULT_START_RAMP_S,
         },
         PlantFile::ideal_plant().unwrap(),
         duration_s,

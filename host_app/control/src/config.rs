@@ -210,8 +210,26 @@ pub struct Allocation {
     pub null_space_pa: f64,
     /// p_d is kept this far below the supply, Pa.
     pub supply_margin_pa: f64,
-    /// Corner of the filtered differentiation that gives ṗ_dc, rad/s.
+    /// How ṗ_dc of (51) is computed.
+    #[serde(default)]
+    pub p_dot: PDot,
+    /// Corner of the filtered differentiation that gives ṗ_dc with
+    /// `p_dot = "filtered"`, rad/s.
     pub p_dot_filter_rad_s: f64,
+}
+
+/// Where ṗ_dc, the calculable part of ṗ_d in (51), comes from.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PDot {
+    /// The chain rule of (51): p_d's rate along t, θ̂ (at θ̇̂), θ̇̂ (at θ̈̂),
+    /// the reference (to θ⃛_d), β̂ and d̂c1 (at their last steps' rates); the
+    /// measured pressure held. No lag.
+    #[default]
+    Analytic,
+    /// p_d differentiated and low-passed at `p_dot_filter_rad_s`: lags by
+    /// about 1/corner.
+    Filtered,
 }
 
 /// The second-order differentiator that gives θ̇ and θ̈ from the posture.

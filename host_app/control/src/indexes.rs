@@ -18,10 +18,13 @@ enum Window {
 #[derive(Clone, Debug)]
 pub struct IndexAccumulator {
     window: Window,
+    sample_period_s: f64,
     samples: u64,
     rejected: u64,
     sum_e2_rad2: [f64; 2],
     max_e_rad: [f64; 2],
+    start_samples: u64,
+    max_e_after_start_rad: [f64; 2],
     sum_u2: [f64; 3],
     sum_du2: [f64; 3],
     last_duty: Option<[f64; 3]>,
@@ -42,15 +45,32 @@ impl IndexAccumulator {
         };
         Self {
             window,
+            sample_period_s,
             samples: 0,
             rejected: 0,
             sum_e2_rad2: [0.0; 2],
             max_e_rad: [0.0; 2],
+            start_samples: 0,
+            max_e_after_start_rad: [0.0; 2],
             sum_u2: [0.0; 3],
             sum_du2: [0.0; 3],
             last_duty: None,
             recent_e_rad: VecDeque::new(),
         }
+    }
+
+    /// Leaves the first round(`start_s` / sample period) accepted samples
+    /// (the trajectory's start from rest) out of `e_m_after_start_deg`; every
+    /// other index still counts them.
+    pub fn with_start_window(mut self, start_s: f64) -> Self {
+        let n = start_s / self.sample_period_s;
+        // `as` saturates; NaN gives 0.
+        self.start_samples = if n.is_finite() && n > 0.0 {
+            n.round() as u64
+        } else {
+            0
+        };
+        self
     }
 
     /// One sample: tracking error per axis (rad) and duty per valve (the nodes' duty
@@ -72,6 +92,11 @@ impl IndexAccumulator {
         {
             *sum += e * e;
             *max = max.max(e);
+        }
+        if self.samples > self.start_samples {
+            for (max, e) in self.max_e_after_start_rad.iter_mut().zip(abs_e) {
+                *max = max.max(e);
+            }
         }
         for (sum, u) in self.sum_u2.iter_mut().zip(duty) {
             *sum += u * u;
@@ -113,8 +138,10 @@ impl IndexAccumulator {
         Indexes {
             l2_e_deg: self.sum_e2_rad2.map(|s| rms(s).to_degrees()),
             e_m_deg: self.max_e_rad.map(f64::to_degrees),
+            e_m_after_start_deg: self.max_e_after_start_rad.map(f64::to_degrees),
             e_f_deg: e_f_rad.map(f64::to_degrees),
             l2_u,
+            l2_du,
             c_u: std::array::from_fn(|i| {
                 if l2_u[i] > 0.0 {
                     l2_du[i] / l2_u[i]
@@ -135,10 +162,16 @@ pub struct Indexes {
     pub l2_e_deg: [f64; 2],
     /// e_M = max |e| over the run, degrees.
     pub e_m_deg: [f64; 2],
+    /// e_M after the trajectory's start from rest (the whole run's e_M when
+    /// it has none), degrees.
+    pub e_m_after_start_deg: [f64; 2],
     /// e_F = max |e| over the final period, degrees.
     pub e_f_deg: [f64; 2],
     /// L2[u] = RMS of the duty command u.
     pub l2_u: [f64; 3],
+    /// L2[Δu] = the RMS of the duty command's change from sample to sample
+    /// (over N, as the paper's 1/N).
+    pub l2_du: [f64; 3],
     /// c_u = L2[Δu] / L2[u], the duty command's chattering (0 when L2[u] = 0).
     pub c_u: [f64; 3],
     /// Accepted samples N.
@@ -157,12 +190,16 @@ impl Indexes {
         let mut s = format!("{:<6} {:>10} {:>10}\n", "", "θx (°)", "θy (°)");
         s += &row("L2[e]", &self.l2_e_deg);
         s += &row("e_M", &self.e_m_deg);
+        if self.e_m_after_start_deg != self.e_m_deg {
+            s += &row("  late", &self.e_m_after_start_deg);
+        }
         s += &row("e_F", &self.e_f_deg);
         s += &format!(
             "{:<6} {:>10} {:>10} {:>10}\n",
             "", "valve 1", "valve 2", "valve 3"
         );
         s += &row("L2[u]", &self.l2_u);
+        s += &row("L2[Δu]", &self.l2_du);
         s += &row("c_u", &self.c_u);
         s + &format!("{} samples, {} rejected\n", self.samples, self.rejected)
     }
@@ -301,13 +338,52 @@ mod tests {
     }
 
     #[test]
+    fn the_start_window_leaves_its_samples_out_of_the_late_e_m_only() {
+        // 0.1 s at 0.01 s: the first 10 samples are the start.
+        let mut acc = IndexAccumulator::new(0.01, None).with_start_window(0.1);
+        let mut whole = IndexAccumulator::new(0.01, None);
+        for j in 0..40 {
+            let e = if j < 10 {
+                0.02
+            } else {
+                0.005 * f64::from(j % 2)
+            };
+            acc.push([e, -e], [0.1, 0.2, 0.3]);
+            whole.push([e, -e], [0.1, 0.2, 0.3]);
+        }
+        let (ix, w) = (acc.finish(), whole.finish());
+        assert!(close(ix.e_m_deg[0], 0.02f64.to_degrees()), "{ix:?}");
+        assert!(
+            close(ix.e_m_after_start_deg[1], 0.005f64.to_degrees()),
+            "{ix:?}"
+        );
+        assert_eq!(ix.l2_e_deg, w.l2_e_deg);
+        assert_eq!(w.e_m_after_start_deg, w.e_m_deg, "no window: the whole run");
+    }
+
+    #[test]
+    fn l2_du_over_l2_u_is_c_u() {
+        let mut acc = IndexAccumulator::new(0.01, None);
+        for j in 0..4 {
+            acc.push([0.0; 2], [0.5 + 0.1 * f64::from(j % 2), 0.5, -0.5]);
+        }
+        let ix = acc.finish();
+        // Three changes of 0.1 over N = 4.
+        assert!(close(ix.l2_du[0], (3.0 * 0.01f64 / 4.0).sqrt()), "{ix:?}");
+        assert_eq!(ix.l2_du[1], 0.0);
+        assert!(close(ix.c_u[0], ix.l2_du[0] / ix.l2_u[0]));
+    }
+
+    #[test]
     fn an_empty_run_gives_zeros_not_nan() {
         let ix = IndexAccumulator::new(0.0, Some(f64::NAN)).finish();
         let zeros = Indexes {
             l2_e_deg: [0.0; 2],
             e_m_deg: [0.0; 2],
+            e_m_after_start_deg: [0.0; 2],
             e_f_deg: [0.0; 2],
             l2_u: [0.0; 3],
+            l2_du: [0.0; 3],
             c_u: [0.0; 3],
             samples: 0,
             rejected: 0,

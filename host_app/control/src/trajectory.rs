@@ -35,7 +35,22 @@ impl Reference {
     }
 }
 
+/// How long the sines take to start from rest unless told otherwise, s.
+pub const DEFAULT_START_RAMP_S: f64 = 2.0;
+
+fn default_start_ramp_s() -> f64 {
+    DEFAULT_START_RAMP_S
+}
+
 /// A trajectory: analytic derivatives up to the third.
+///
+/// The sines start from rest: over their first `start_ramp_s` seconds the
+/// deviation from the posture at t = 0 is weighted by the smooth step s(t /
+/// `start_ramp_s`) (the one of [`Trajectory::SmoothStep`]), so the reference
+/// and its first three derivatives are continuous at t = 0 and at the ramp's
+/// end, and bounded throughout (Theorem 1 of the paper assumes a bounded
+/// reference with bounded higher derivatives). Before t = 0 a sine holds its
+/// posture at t = 0.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum Trajectory {
@@ -47,6 +62,9 @@ pub enum Trajectory {
         period_s: f64,
         /// φ_k, rad.
         phase_rad: [f64; 2],
+        /// Length of the C³ start from rest, s ([`Trajectory::at`]); 0 starts the sine at once.
+        #[serde(default = "default_start_ramp_s")]
+        start_ramp_s: f64,
     },
     /// From `from_rad` to `to_rad` starting at `start_s` over `duration_s`, continuous up to
     /// the third derivative: θ = from + (to − from) s(τ), s(τ) = 35τ⁴ − 84τ⁵ + 70τ⁶ − 20τ⁷,
@@ -73,6 +91,9 @@ pub enum Trajectory {
         period_s: f64,
         /// Time of the switch, s.
         switch_s: f64,
+        /// Length of the C³ start from rest, s ([`Trajectory::at`]); 0 starts the sine at once.
+        #[serde(default = "default_start_ramp_s")]
+        start_ramp_s: f64,
     },
     /// A constant posture.
     Hold {
@@ -96,6 +117,7 @@ impl std::fmt::Display for Trajectory {
                 amplitude_rad,
                 period_s,
                 phase_rad,
+                start_ramp_s,
             } => {
                 write!(
                     f,
@@ -106,7 +128,7 @@ impl std::fmt::Display for Trajectory {
                 if phase_rad != [0.0, 0.0] {
                     write!(f, ", phase {}", deg(phase_rad))?;
                 }
-                Ok(())
+                write_ramp(f, start_ramp_s)
             }
             Self::SmoothStep {
                 from_rad,
@@ -126,16 +148,29 @@ impl std::fmt::Display for Trajectory {
                 after_rad,
                 period_s,
                 switch_s,
-            } => write!(
-                f,
-                "varying sine {} then {} from {} s, {} s period",
-                deg(before_rad),
-                deg(after_rad),
-                round(switch_s),
-                round(period_s)
-            ),
+                start_ramp_s,
+            } => {
+                write!(
+                    f,
+                    "varying sine {} then {} from {} s, {} s period",
+                    deg(before_rad),
+                    deg(after_rad),
+                    round(switch_s),
+                    round(period_s)
+                )?;
+                write_ramp(f, start_ramp_s)
+            }
             Self::Hold { theta_rad } => write!(f, "hold at {}", deg(theta_rad)),
         }
+    }
+}
+
+/// The start from rest, when there is one.
+fn write_ramp(f: &mut std::fmt::Formatter<'_>, start_ramp_s: f64) -> std::fmt::Result {
+    if start_ramp_s > 0.0 {
+        write!(f, ", from rest over {} s", round(start_ramp_s))
+    } else {
+        Ok(())
     }
 }
 
@@ -168,6 +203,33 @@ fn sine(amplitude: f64, omega: f64, phase: f64, t_s: f64) -> [f64; 4] {
     [amplitude * s, a1 * c, -a2 * s, -a2 * omega * c]
 }
 
+/// The reference `raw` gives, started from rest over `ramp_s`: θ₀ + e(t)·(θ(t) − θ₀)
+/// with θ₀ = θ(0) and e(t) = s(t / ramp_s), derivatives by Leibniz's rule.
+fn started(raw: impl Fn(f64) -> Reference, ramp_s: f64, t_s: f64) -> Reference {
+    if !(ramp_s > 0.0) || t_s >= ramp_s {
+        return raw(t_s);
+    }
+    let origin = raw(0.0).theta;
+    if t_s <= 0.0 {
+        return Reference::still([origin.x, origin.y]);
+    }
+    let s = smooth_step(t_s / ramp_s);
+    let e = [
+        s[0],
+        s[1] / ramp_s,
+        s[2] / (ramp_s * ramp_s),
+        s[3] / (ramp_s * ramp_s * ramp_s),
+    ];
+    let r = raw(t_s);
+    let g = [r.theta - origin, r.theta_dot, r.theta_ddot, r.theta_dddot];
+    Reference {
+        theta: origin + g[0] * e[0],
+        theta_dot: g[0] * e[1] + g[1] * e[0],
+        theta_ddot: g[0] * e[2] + g[1] * (2.0 * e[1]) + g[2] * e[0],
+        theta_dddot: g[0] * e[3] + g[1] * (3.0 * e[2]) + g[2] * (3.0 * e[1]) + g[3] * e[0],
+    }
+}
+
 /// Refuses a non-finite value.
 fn finite(name: &str, value: f64) -> Result<(), String> {
     if value.is_finite() {
@@ -195,6 +257,16 @@ fn positive(name: &str, value: f64) -> Result<(), String> {
     }
 }
 
+/// Refuses a value that is not finite and ≥ 0.
+fn non_negative(name: &str, value: f64) -> Result<(), String> {
+    finite(name, value)?;
+    if value >= 0.0 {
+        Ok(())
+    } else {
+        Err(format!("trajectory.{name} must be ≥ 0, got {value}"))
+    }
+}
+
 impl Trajectory {
     /// The reference at `t_s`. A NaN time gives a NaN reference (except for `Hold`); it never panics.
     pub fn at(&self, t_s: f64) -> Reference {
@@ -203,9 +275,11 @@ impl Trajectory {
                 amplitude_rad: a,
                 period_s,
                 phase_rad: p,
+                start_ramp_s,
             } => {
                 let w = TAU / period_s;
-                Reference::from_axes(sine(a[0], w, p[0], t_s), sine(a[1], w, p[1], t_s))
+                let raw = |t| Reference::from_axes(sine(a[0], w, p[0], t), sine(a[1], w, p[1], t));
+                started(raw, start_ramp_s, t_s)
             }
             Self::SmoothStep {
                 from_rad,
@@ -238,14 +312,14 @@ impl Trajectory {
                 after_rad,
                 period_s,
                 switch_s,
+                start_ramp_s,
             } => {
-                let a = if t_s < switch_s {
-                    before_rad
-                } else {
-                    after_rad
-                };
                 let w = TAU / period_s;
-                Reference::from_axes(sine(a[0], w, 0.0, t_s), sine(a[1], w, 0.0, t_s))
+                let raw = |t| {
+                    let a = if t < switch_s { before_rad } else { after_rad };
+                    Reference::from_axes(sine(a[0], w, 0.0, t), sine(a[1], w, 0.0, t))
+                };
+                started(raw, start_ramp_s, t_s)
             }
             Self::Hold { theta_rad } => Reference::still(theta_rad),
         }
@@ -257,6 +331,7 @@ impl Trajectory {
             amplitude_rad: [3f64.to_radians(), 5f64.to_radians()],
             period_s: 15.0,
             phase_rad: [0.0, 0.0],
+            start_ramp_s: DEFAULT_START_RAMP_S,
         }
     }
 
@@ -267,6 +342,7 @@ impl Trajectory {
             after_rad: [6f64.to_radians(), 1f64.to_radians()],
             period_s: 15.0,
             switch_s: 45.0,
+            start_ramp_s: DEFAULT_START_RAMP_S,
         }
     }
 
@@ -288,6 +364,26 @@ impl Trajectory {
         }
     }
 
+    /// How long the start from rest lasts, s (0 for the step and the hold,
+    /// which start at rest by themselves).
+    pub fn start_ramp_s(&self) -> f64 {
+        match *self {
+            Self::Sine { start_ramp_s, .. } | Self::VaryingSine { start_ramp_s, .. } => {
+                start_ramp_s
+            }
+            Self::SmoothStep { .. } | Self::Hold { .. } => 0.0,
+        }
+    }
+
+    /// The same trajectory started from rest over `start_ramp_s` (the step and the hold are unchanged).
+    pub fn with_start_ramp_s(mut self, ramp_s: f64) -> Self {
+        if let Self::Sine { start_ramp_s, .. } | Self::VaryingSine { start_ramp_s, .. } = &mut self
+        {
+            *start_ramp_s = ramp_s;
+        }
+        self
+    }
+
     /// Checks the parameters: all finite, periods and durations > 0. The error names the field.
     pub fn validate(&self) -> Result<(), String> {
         match *self {
@@ -295,10 +391,12 @@ impl Trajectory {
                 amplitude_rad,
                 period_s,
                 phase_rad,
+                start_ramp_s,
             } => {
                 finite_pair("amplitude_rad", amplitude_rad)?;
                 finite_pair("phase_rad", phase_rad)?;
-                positive("period_s", period_s)
+                positive("period_s", period_s)?;
+                non_negative("start_ramp_s", start_ramp_s)
             }
             Self::SmoothStep {
                 from_rad,
@@ -316,11 +414,13 @@ impl Trajectory {
                 after_rad,
                 period_s,
                 switch_s,
+                start_ramp_s,
             } => {
                 finite_pair("before_rad", before_rad)?;
                 finite_pair("after_rad", after_rad)?;
                 positive("period_s", period_s)?;
-                finite("switch_s", switch_s)
+                finite("switch_s", switch_s)?;
+                non_negative("start_ramp_s", start_ramp_s)
             }
             Self::Hold { theta_rad } => finite_pair("theta_rad", theta_rad),
         }
@@ -337,15 +437,20 @@ mod tests {
             amplitude_rad: [3f64.to_radians(), 5f64.to_radians()],
             period_s: 15.0,
             phase_rad: [0.0, 0.0],
+            start_ramp_s: 0.0,
         };
         assert_eq!(sine.to_string(), "sine 3°/5°, 15 s period");
+        assert_eq!(
+            Trajectory::paper_sine().to_string(),
+            "sine 3°/5°, 15 s period, from rest over 2 s"
+        );
         assert_eq!(
             Trajectory::paper_step().to_string(),
             "smooth step 0°/0° to 2°/3° from 1 s over 3 s"
         );
         assert_eq!(
             Trajectory::paper_varying().to_string(),
-            "varying sine 3°/-6° then 6°/1° from 45 s, 15 s period"
+            "varying sine 3°/-6° then 6°/1° from 45 s, 15 s period, from rest over 2 s"
         );
         let hold = Trajectory::Hold {
             theta_rad: [0.0, -0.0],
@@ -357,22 +462,46 @@ mod tests {
         [r.theta, r.theta_dot, r.theta_ddot, r.theta_dddot]
     }
 
+    /// Upper bounds of |s⁽ᵏ⁾(τ)| for τ in [0, 1], k = 0..=4.
+    const S_MAX: [f64; 5] = [1.0, 2.1875, 7.52, 52.5, 840.0];
+
     /// Upper bounds of |dᵏθ/dtᵏ| for k = 0..=4 over all time.
     fn bounds(tr: &Trajectory) -> [f64; 5] {
-        let powers = |a: f64, w: f64| [a, a * w, a * w.powi(2), a * w.powi(3), a * w.powi(4)];
         let max = |v: &[f64]| v.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
+        // A sine of amplitude a started over r: Leibniz's rule on e·(θ − θ₀),
+        // |θ − θ₀| ≤ 2a.
+        let started = |a: f64, w: f64, r: f64| -> [f64; 5] {
+            let g = [2.0 * a, a * w, a * w.powi(2), a * w.powi(3), a * w.powi(4)];
+            if r <= 0.0 {
+                return [a, g[1], g[2], g[3], g[4]];
+            }
+            let e: [f64; 5] = std::array::from_fn(|j| S_MAX[j] / r.powi(j as i32));
+            let binomial = [
+                [1.0, 0.0, 0.0, 0.0, 0.0],
+                [1.0, 1.0, 0.0, 0.0, 0.0],
+                [1.0, 2.0, 1.0, 0.0, 0.0],
+                [1.0, 3.0, 3.0, 1.0, 0.0],
+                [1.0, 4.0, 6.0, 4.0, 1.0],
+            ];
+            std::array::from_fn(|k| {
+                let ramp: f64 = (0..=k).map(|j| binomial[k][j] * e[j] * g[k - j]).sum();
+                ramp.max(g[k]) + if k == 0 { a } else { 0.0 }
+            })
+        };
         match *tr {
             Trajectory::Sine {
                 amplitude_rad: a,
                 period_s,
+                start_ramp_s,
                 ..
-            } => powers(max(&a), TAU / period_s),
+            } => started(max(&a), TAU / period_s, start_ramp_s),
             Trajectory::VaryingSine {
                 before_rad: b,
                 after_rad: a,
                 period_s,
+                start_ramp_s,
                 ..
-            } => powers(max(&[a[0], a[1], b[0], b[1]]), TAU / period_s),
+            } => started(max(&[a[0], a[1], b[0], b[1]]), TAU / period_s, start_ramp_s),
             Trajectory::SmoothStep {
                 from_rad: f,
                 to_rad: t,
@@ -380,8 +509,7 @@ mod tests {
                 ..
             } => {
                 let step = max(&[t[0] - f[0], t[1] - f[1]]);
-                let s_max = [1.0, 2.1875, 7.52, 52.5, 840.0];
-                std::array::from_fn(|k| step * s_max[k] / d.powi(k as i32))
+                std::array::from_fn(|k| step * S_MAX[k] / d.powi(k as i32))
             }
             Trajectory::Hold { .. } => [0.0; 5],
         }
@@ -394,6 +522,13 @@ mod tests {
                 amplitude_rad: [0.1, -0.05],
                 period_s: 2.0,
                 phase_rad: [0.3, -1.2],
+                start_ramp_s: 0.0,
+            },
+            Trajectory::Sine {
+                amplitude_rad: [0.1, -0.05],
+                period_s: 2.0,
+                phase_rad: [0.3, -1.2],
+                start_ramp_s: 0.7,
             },
             Trajectory::paper_varying(),
             Trajectory::paper_step(),
@@ -452,6 +587,48 @@ mod tests {
                 let jump = (after[k] - before[k]).amax();
                 assert!(jump <= 1e-6 * b[k], "edge {edge} level {k}: jump {jump}");
             }
+        }
+    }
+
+    #[test]
+    fn a_started_sine_leaves_rest_and_joins_the_sine_continuously_to_the_third_derivative() {
+        for tr in examples() {
+            let ramp = tr.start_ramp_s();
+            if ramp == 0.0 {
+                continue;
+            }
+            let b = bounds(&tr);
+            let eps = 1e-7;
+            let rest = levels(&tr.at(-eps));
+            for k in 1..4 {
+                assert_eq!(rest[k], Vector2::zeros(), "{tr:?}: at rest before t = 0");
+            }
+            for edge in [0.0, ramp] {
+                let (before, after) = (levels(&tr.at(edge - eps)), levels(&tr.at(edge + eps)));
+                for k in 0..4 {
+                    let jump = (after[k] - before[k]).amax();
+                    assert!(
+                        jump <= 1e-5 * b[k].max(1e-9),
+                        "{tr:?} edge {edge} level {k}: jump {jump}"
+                    );
+                }
+            }
+        }
+        // After the ramp, the sine itself.
+        let plain = Trajectory::Sine {
+            amplitude_rad: [0.1, -0.05],
+            period_s: 2.0,
+            phase_rad: [0.3, -1.2],
+            start_ramp_s: 0.0,
+        };
+        let started = Trajectory::Sine {
+            amplitude_rad: [0.1, -0.05],
+            period_s: 2.0,
+            phase_rad: [0.3, -1.2],
+            start_ramp_s: 0.7,
+        };
+        for t in [0.7, 1.3, 50.0] {
+            assert_eq!(plain.at(t), started.at(t), "t={t}");
         }
     }
 
@@ -518,7 +695,23 @@ mod tests {
             amplitude_rad: [0.1, a1],
             period_s,
             phase_rad: [0.0; 2],
+            start_ramp_s: 1.0,
         };
+        let ramp = |start_ramp_s| Trajectory::Sine {
+            amplitude_rad: [0.1, 0.1],
+            period_s: 1.0,
+            phase_rad: [0.0; 2],
+            start_ramp_s,
+        };
+        assert_eq!(
+            ramp(-0.5).validate(),
+            Err("trajectory.start_ramp_s must be ≥ 0, got -0.5".into())
+        );
+        assert!(
+            ramp(f64::NAN)
+                .validate()
+                .is_err_and(|e| e.starts_with("trajectory.start_ramp_s "))
+        );
         assert_eq!(
             sine(-1.0, 0.1).validate(),
             Err("trajectory.period_s must be > 0, got -1".into())
@@ -556,6 +749,7 @@ mod tests {
             after_rad: [0.0; 2],
             period_s: 1.0,
             switch_s: f64::NAN,
+            start_ramp_s: 0.0,
         };
         assert!(
             varying

@@ -285,15 +285,22 @@ pub fn allocate(
 /// Times over which `trajectory` shows every posture and rate it has, s.
 fn span_s(trajectory: &Trajectory) -> (f64, f64) {
     match *trajectory {
-        Trajectory::Sine { period_s, .. } => (0.0, period_s),
+        Trajectory::Sine {
+            period_s,
+            start_ramp_s,
+            ..
+        } => (0.0, start_ramp_s.max(0.0) + period_s),
         Trajectory::SmoothStep {
             start_s,
             duration_s,
             ..
         } => (start_s, start_s + duration_s),
         Trajectory::VaryingSine {
-            period_s, switch_s, ..
-        } => (0.0, switch_s.max(0.0) + period_s),
+            period_s,
+            switch_s,
+            start_ramp_s,
+            ..
+        } => (0.0, switch_s.max(start_ramp_s).max(0.0) + period_s),
         Trajectory::Hold { .. } => (0.0, 0.0),
     }
 }
@@ -340,6 +347,7 @@ mod tests {
             amplitude_rad: amplitude_deg.map(f64::to_radians),
             period_s,
             phase_rad: [0.0; 2],
+            start_ramp_s: crate::trajectory::DEFAULT_START_RAMP_S,
         }
     }
 

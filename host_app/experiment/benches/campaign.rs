@@ -32,6 +32,7 @@ fn spec() -> CampaignSpec {
             amplitude_rad: [3f64.to_radians(), 5f64.to_radians()],
             period_s: 15.0,
             phase_rad: [0.0; 2],
+            start_ramp_s: pamrig_control::trajectory::DEFAULT_START_RAMP_S,
         },
         duration_s: 3.0,
         settle: Settle::fixed(0.5),

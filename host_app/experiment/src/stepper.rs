@@ -278,7 +278,8 @@ impl Stepper {
             trajectory_k: 0,
             k: 0,
             counted: 0,
-            indexes: IndexAccumulator::new(period_s, trajectory.period_s()),
+            indexes: IndexAccumulator::new(period_s, trajectory.period_s())
+                .with_start_window(trajectory.start_ramp_s()),
             recent_beta: VecDeque::new(),
             final_samples: trajectory
                 .period_s()
@@ -523,6 +524,12 @@ pub fn metadata(
             trajectory
                 .and_then(Trajectory::period_s)
                 .map_or(String::new(), |p| p.to_string()),
+        ),
+        (
+            "trajectory_start_ramp_s",
+            trajectory
+                .map(|t| t.start_ramp_s().to_string())
+                .unwrap_or_default(),
         ),
         ("sync_period_s", sync_period_s.to_string()),
         ("beta_t_lower", list(&space.lower)),

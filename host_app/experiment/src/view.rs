@@ -8,7 +8,7 @@
 
 pub use pamrig_control::config::{ControllerConfig, ControllerKind, FrictionVelocity};
 pub use pamrig_control::parameters::BETA_NAMES;
-pub use pamrig_control::trajectory::Trajectory;
+pub use pamrig_control::trajectory::{DEFAULT_START_RAMP_S, Trajectory};
 pub use pamrig_control::workspace::Workspace;
 pub use pamrig_protocol::od::{DICTIONARY, Entry, Number};
 pub use pamrig_session::od_values::{Persist, Reading, check_value};

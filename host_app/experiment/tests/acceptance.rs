@@ -78,6 +78,7 @@ fn paper_sine(period_s: f64) -> Trajectory {
         amplitude_rad: [3f64.to_radians(), 5f64.to_radians()],
         period_s,
         phase_rad: [0.0, 0.0],
+        start_ramp_s: pamrig_control::trajectory::DEFAULT_START_RAMP_S,
     }
 }
 

@@ -25,6 +25,7 @@ fn sine(amplitude_deg: [f64; 2], period_s: f64) -> Trajectory {
         amplitude_rad: amplitude_deg.map(f64::to_radians),
         period_s,
         phase_rad: [0.0; 2],
+        start_ramp_s: pamrig_control::trajectory::DEFAULT_START_RAMP_S,
     }
 }
 

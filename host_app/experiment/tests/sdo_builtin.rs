@@ -25,6 +25,7 @@ fn trajectory() -> Trajectory {
         amplitude_rad: [0.1, 0.1],
         period_s: 4.0,
         phase_rad: [0.0, 1.0],
+        start_ramp_s: pamrig_control::trajectory::DEFAULT_START_RAMP_S,
     }
 }
 

@@ -71,6 +71,7 @@ impl TrajectoryForm {
                 amplitude_rad: rad(self.amplitude_deg),
                 period_s: self.period_s,
                 phase_rad: [0.0, 0.0],
+                start_ramp_s: pamrig_experiment::view::DEFAULT_START_RAMP_S,
             },
             TrajectoryKind::Step => Trajectory::SmoothStep {
                 from_rad: [0.0, 0.0],

@@ -315,7 +315,10 @@ pub fn indexes(rec: &Recording, file: &str) -> Result<IndexReport, ReportError> 
     };
     let sync_period_s = number("sync_period_s", true)?.unwrap_or(f64::NAN);
     let trajectory_period_s = number("trajectory_period_s", false)?;
-    let mut acc = IndexAccumulator::new(sync_period_s, trajectory_period_s);
+    // Recordings older than the start from rest have no ramp.
+    let start_ramp_s = number("trajectory_start_ramp_s", false)?.unwrap_or(0.0);
+    let mut acc =
+        IndexAccumulator::new(sync_period_s, trajectory_period_s).with_start_window(start_ramp_s);
     let mut counted_without_nodes = 0;
     for p in rec.posture.iter().filter(|p| p.counted) {
         match rec.nodes.get(&p.cycle) {
