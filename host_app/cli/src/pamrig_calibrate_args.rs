@@ -112,6 +112,10 @@ pub(crate) fn run(args: CalibrateArgs, mut out: impl Write) -> anyhow::Result<()
     let calibration = result.context("calibration")?;
     let wall_s = wall.elapsed().as_secs_f64();
     let file = calibration.nominal_file(&plant.nominal, &rig);
+    // A fit `run --nominal` would refuse is not written: the controller
+    // would never see it.
+    file.check(&args.out.display().to_string())
+        .context("the calibration's fit is not a usable nominal model; nothing written")?;
     let text = file.to_toml()?;
     std::fs::write(&args.out, text).with_context(|| format!("writing {}", args.out.display()))?;
     writeln!(

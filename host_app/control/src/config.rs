@@ -112,6 +112,25 @@ pub struct Gains {
     /// learned, is taken at (optional key, default `desired`).
     #[serde(default)]
     pub friction_velocity: FrictionVelocity,
+    /// How sharply the desired compensation's friction changes sign at a
+    /// reversal (optional key, default `model`).
+    #[serde(default)]
+    pub friction_flip: FrictionFlip,
+}
+
+/// The smoothing of sgn(ẋ_d) in the desired compensation's friction.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FrictionFlip {
+    /// As fast as the valves can follow: tanh(ẋ_d / (|ẍ_d| t_flip)), the
+    /// flip time t_flip from the largest Coulomb force the compensation may
+    /// apply and the valves' pressure rate (ARCHITECTURE.md, "The friction
+    /// flip"). Measured worse than `model` on the shipped plants.
+    Valves,
+    /// The model's own widths: the nominal friction's tanh(ẋ_d / v_s) and
+    /// the correction's `sign_velocity_m_s`, whatever the trajectory's speed.
+    #[default]
+    Model,
 }
 
 /// Where the model compensation evaluates the nominal friction F_f0(x, ẋ, p).

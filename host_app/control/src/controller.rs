@@ -11,7 +11,7 @@
 
 use nalgebra::{Vector2, Vector3};
 
-use crate::config::{ControllerConfig, ControllerKind, FrictionVelocity, PDot};
+use crate::config::{ControllerConfig, ControllerKind, FrictionFlip, FrictionVelocity, PDot};
 use crate::estimator::CompositeEstimator;
 use crate::model::{Beta, N_BETA, NominalModel, Terms};
 use crate::parameters::ParameterSpace;
@@ -64,6 +64,7 @@ pub struct Controller {
     p_dot_f: Vector3<f64>,
     last_beta: Option<Beta>,
     last_t_s: Option<f64>,
+    flip_s: Option<Vector3<f64>>,
 }
 
 /// Everything p_d of (42)–(43) depends on but the measured pressure: a
@@ -96,6 +97,11 @@ impl LawState {
         }
     }
 }
+
+/// The narrowest sign width of the valve-sized friction flip, m/s: where
+/// the reference barely accelerates (a hold, the start from rest) the sign
+/// is still a smooth function of ẋ_d.
+const SIGN_WIDTH_FLOOR_M_S: f64 = 1e-5;
 
 /// Time step of the central difference that evaluates (51)'s chain rule, s:
 /// p_d is smooth on this scale (its fastest feature, the robust term's
@@ -131,7 +137,26 @@ impl Controller {
             p_dot_f: Vector3::zeros(),
             last_beta: None,
             last_t_s: None,
+            flip_s: None,
         }
+    }
+
+    /// Flips the desired compensation's friction sign over `flip_s` per
+    /// muscle (see [`crate::workspace::Workspace::friction_flip_s`]) when
+    /// the settings ask for `friction_flip = "valves"`; without it, or with
+    /// `"model"`, the model's own widths apply.
+    pub fn with_friction_flip_s(mut self, flip_s: [f64; 3]) -> Self {
+        self.flip_s = Some(Vector3::from(flip_s));
+        self
+    }
+
+    /// The largest Coulomb force, N, the compensation may apply to a muscle
+    /// at the prior's reference pressure: the nominal friction and the
+    /// correction at its box's upper bounds.
+    pub fn largest_coulomb_n(&self) -> f64 {
+        let space = self.estimator.space();
+        let p = self.config.diarc.prior.reference_pressure_pa;
+        self.model.coulomb_friction_n(p) + space.upper[6].max(0.0) + space.upper[7].abs()
     }
 
     /// Which controller this is.
@@ -306,13 +331,29 @@ impl Controller {
         // The friction, nominal and corrected, at the measured or the desired rate.
         let (friction, correction) = match g.friction_velocity {
             FrictionVelocity::Measured => (terms.friction, terms.phi * state.beta),
-            FrictionVelocity::Desired => (
-                self.model
-                    .friction_torque(terms, &reference.theta_dot, p_pa),
-                self.model
-                    .regressor_at_rate(terms, &reference.theta_dot, p_pa)
-                    * state.beta,
-            ),
+            FrictionVelocity::Desired => match (g.friction_flip, self.flip_s) {
+                (FrictionFlip::Valves, Some(flip_s)) => {
+                    // ẍ_d ≈ J θ̈_d (J̇ θ̇_d is second order in the tilt rate).
+                    let x_ddot = terms.j * reference.theta_ddot;
+                    let width = Vector3::from_fn(|i, _| {
+                        (x_ddot[i].abs() * flip_s[i]).max(SIGN_WIDTH_FLOOR_M_S)
+                    });
+                    let (friction, phi) = self.model.friction_with_sign_width(
+                        terms,
+                        &reference.theta_dot,
+                        p_pa,
+                        &width,
+                    );
+                    (friction, phi * state.beta)
+                }
+                _ => (
+                    self.model
+                        .friction_torque(terms, &reference.theta_dot, p_pa),
+                    self.model
+                        .regressor_at_rate(terms, &reference.theta_dot, p_pa)
+                        * state.beta,
+                ),
+            },
         };
         let k2 = Vector2::new(g.k2[0], g.k2[1]);
         let k2s = Vector2::new(g.k2s[0], g.k2s[1]);

@@ -180,6 +180,28 @@ impl NominalModel {
         phi
     }
 
+    /// The desired compensation's friction at rate `theta_dot` with the
+    /// sign of each muscle's ẋ smoothed as tanh(ẋ / `sign_width_m_s`ᵢ): the
+    /// nominal torque Jᵀ F_f0 and Φ with its friction columns so taken.
+    pub fn friction_with_sign_width(
+        &self,
+        terms: &Terms,
+        theta_dot: &Vector2<f64>,
+        p_pa: &Vector3<f64>,
+        sign_width_m_s: &Vector3<f64>,
+    ) -> (Vector2<f64>, TaskRegressor) {
+        let x_dot = terms.j * theta_dot;
+        let sign = Vector3::from_fn(|i, _| (x_dot[i] / sign_width_m_s[i]).tanh());
+        let f = &self.friction;
+        let force = Vector3::from_fn(|i, _| {
+            self.coulomb_friction_n(p_pa[i]) * sign[i] + f.viscous_n_s_m * x_dot[i]
+        });
+        let jt = terms.j.transpose();
+        let mut phi = terms.phi;
+        self.set_friction_columns_signed(&mut phi, &jt, &terms.x, &sign, p_pa);
+        (jt * force, phi)
+    }
+
     /// The friction correction's columns of Φ: +Jᵀ ΔF_f per unit of each
     /// coordinate.
     fn set_friction_columns(
@@ -190,12 +212,26 @@ impl NominalModel {
         x_dot: &Vector3<f64>,
         p_pa: &Vector3<f64>,
     ) {
+        let v = self.basis.sign_velocity_m_s;
+        let sign = x_dot.map(|xd| (xd / v).tanh());
+        self.set_friction_columns_signed(phi, jt, x, &sign, p_pa);
+    }
+
+    /// The same with the smoothed signs of ẋ given.
+    fn set_friction_columns_signed(
+        &self,
+        phi: &mut TaskRegressor,
+        jt: &Matrix2x3<f64>,
+        x: &Vector3<f64>,
+        sign: &Vector3<f64>,
+        p_pa: &Vector3<f64>,
+    ) {
         let b = &self.basis;
         let mut level = Vector3::zeros();
         let mut shape = Vector3::zeros();
         for i in 0..3 {
             let (l, s) = b.level_shape(x[i]);
-            let sgn_p = (x_dot[i] / b.sign_velocity_m_s).tanh() * p_pa[i].max(0.0) / b.pressure_pa;
+            let sgn_p = sign[i] * p_pa[i].max(0.0) / b.pressure_pa;
             level[i] = l * sgn_p;
             shape[i] = s * sgn_p;
         }

@@ -136,6 +136,37 @@ pub struct Pin {
     pub evidence: String,
 }
 
+/// Each muscle's contraction range over the postures within the geometry's
+/// tilt limit, m, clamped to [0, the stroke] (the whole stroke if the
+/// geometry gives none).
+fn reachable_contractions_m(model: &Model) -> [(f64, f64); 3] {
+    let stroke = model.muscle.max_contraction_m;
+    let kinematics = pamrig_sim::kinematics::Kinematics::new(&model.geometry);
+    let limit = model.geometry.tilt_limit_deg.to_radians();
+    let mut reach = [(f64::INFINITY, f64::NEG_INFINITY); 3];
+    for a in 0..=20 {
+        for b in 0..=20 {
+            let theta = nalgebra::Vector2::new(
+                limit * (f64::from(a) / 10.0 - 1.0),
+                limit * (f64::from(b) / 10.0 - 1.0),
+            );
+            let x = kinematics.contractions(&theta);
+            for (r, x) in reach.iter_mut().zip(x.iter()) {
+                if x.is_finite() {
+                    *r = (r.0.min(*x), r.1.max(*x));
+                }
+            }
+        }
+    }
+    reach.map(|(lo, hi)| {
+        if lo <= hi {
+            (lo.clamp(0.0, stroke), hi.clamp(0.0, stroke))
+        } else {
+            (0.0, stroke)
+        }
+    })
+}
+
 impl NominalFile {
     /// The plant file's `[nominal]` as a nominal file: no corrections.
     pub fn uncorrected(model: &Model, source: &str) -> Self {
@@ -188,6 +219,7 @@ impl NominalFile {
         self.model.check_into("model", c);
         let co = &self.corrections;
         let mu = &self.model.muscle;
+        let reach = reachable_contractions_m(&self.model);
         for i in 0..3 {
             c.range(
                 &format!("corrections.force_gain[{i}]"),
@@ -201,17 +233,25 @@ impl NominalFile {
                 &format!("corrections.residual_force_n[{i}]"),
                 &co.residual_force_n[i],
             );
-            // The corrected muscle must still pull: its effective area stays
-            // positive over the stroke.
+            // The corrected muscle must still pull wherever the rig can put
+            // it: its effective area stays positive over the contractions the
+            // postures within the tilt limit give (a fit need not hold out to
+            // the muscle's full stroke, which the joint's stop never lets it
+            // reach).
+            let (lo, hi) = reach[i];
             for step in 0..=20 {
-                let x = mu.max_contraction_m * f64::from(step) / 20.0;
+                let x = lo + (hi - lo) * f64::from(step) / 20.0;
                 let a = co.force_gain[i] * poly(&mu.area_m2, x) + poly(&co.area_m2[i], x);
                 if a.is_nan() || a <= 0.0 {
                     c.fail(
                         format!("corrections.area_m2[{i}]"),
                         format!("{:?}", co.area_m2[i]),
                         format!(
-                            "the corrected area must stay positive over the stroke (A({x:.3}) = {a:e})"
+                            "the corrected area must stay positive over the contractions \
+                             the rig reaches, {:.1}–{:.1} mm (A({:.1} mm) = {a:e} m²)",
+                            lo * 1e3,
+                            hi * 1e3,
+                            x * 1e3
                         ),
                     );
                     break;

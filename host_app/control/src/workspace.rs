@@ -228,6 +228,26 @@ impl Workspace {
         a.polytropic_index * a.gas_constant_j_kg_k * a.temperature_k * m_dot / volume
     }
 
+    /// The shortest time over which each muscle's friction compensation
+    /// of `coulomb_n` may change sign, s: a flip of tanh(t / t_flip) shape
+    /// asks for at most F_c / t_flip of force, i.e. F_c / (A t_flip) of
+    /// pressure rate, which must stay within [`VALVE_SHARE`] of the slower
+    /// of a fully open valve's fill and vent, both at the bias contraction
+    /// and the null-space pressure p̄0.
+    pub fn friction_flip_s(&self, coulomb_n: f64) -> [f64; 3] {
+        let x = self.model.bias_contraction_m();
+        let p = self.allocation.null_space_pa;
+        std::array::from_fn(|i| {
+            let area = self.model.muscles()[i].area_m2(x);
+            let rate = VALVE_SHARE
+                * self
+                    .valve_rate_pa_s(i, x, p, true)
+                    .min(self.valve_rate_pa_s(i, x, p, false));
+            let t = coulomb_n.abs() / (area * rate);
+            if t.is_finite() { t } else { 0.0 }
+        })
+    }
+
     fn worst_rate(&self, postures: &[Vector2<f64>], dt: f64) -> Option<Worst> {
         let kinematics = self.model.kinematics();
         let mut worst: Option<Worst> = None;

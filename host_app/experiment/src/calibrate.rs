@@ -21,7 +21,6 @@ use pamrig_sim::params::Model;
 use pamrig_control::calibration::fit::{self, Fit, FitError, Observation};
 use pamrig_control::calibration::plan::{Plan, PlanSettings, WindowKind};
 use pamrig_control::config::{ControllerConfig, ControllerKind};
-use pamrig_control::controller::Controller;
 use pamrig_control::model::NominalModel;
 use pamrig_control::nominal_file::NominalFile;
 use pamrig_session::{Link, Session, SessionError, SessionState, Supervision};
@@ -224,12 +223,13 @@ pub fn calibrate_on(
     config.diarc.freeze = true;
     config.allocation.null_space_pa = plan.segments.first().map_or(1e5, |s| s.null_space_pa[0]);
     session.run();
-    let mut controller = Controller::new(
-        ControllerKind::Diarc,
-        &config,
-        NominalModel::new(&spec.model),
-        spec.model.air.supply_pa_gauge,
-    );
+    let nominal = crate::stepper::Nominal {
+        model: NominalModel::new(&spec.model),
+        params: spec.model.clone(),
+        supply_pa: spec.model.air.supply_pa_gauge,
+        source: "nominal model",
+    };
+    let mut controller = nominal.controller(ControllerKind::Diarc, &config);
     let t0 = session.time_s();
     let total_s = plan.duration_s();
     let mut done_s = 0.0;

@@ -65,7 +65,11 @@ impl Nominal {
 
     /// A fresh controller of `kind` on this model.
     pub fn controller(&self, kind: ControllerKind, config: &ControllerConfig) -> Controller {
-        Controller::new(kind, config, self.model.clone(), self.supply_pa)
+        let controller = Controller::new(kind, config, self.model.clone(), self.supply_pa);
+        let flip_s = self
+            .workspace(&config.allocation)
+            .friction_flip_s(controller.largest_coulomb_n());
+        controller.with_friction_flip_s(flip_s)
     }
 }
 
