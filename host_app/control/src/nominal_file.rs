@@ -15,6 +15,7 @@ use pamrig_sim::checked::{self, Checker, FileError};
 use pamrig_sim::muscle::poly;
 use pamrig_sim::params::Model;
 
+use crate::config::EstimatorPrior;
 use crate::model::{MuscleCorrection, NominalModel};
 
 /// Why a nominal-model file was refused.
@@ -39,6 +40,60 @@ pub struct NominalFile {
     pub corrections: Corrections,
     /// Where the file came from.
     pub provenance: Provenance,
+    /// The estimator's box around this model, from the calibration's
+    /// uncertainties (absent in files written before there was one: the
+    /// configuration's prior then applies).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub prior: Option<CalibratedPrior>,
+}
+
+/// How far the estimator may move β_t from a calibrated model: each
+/// half-width 3 standard errors of what the fit measured (never wider than
+/// the configuration's prior, which was written for an uncalibrated model),
+/// the friction's at least [`CalibratedPrior::FRICTION_FLOOR`] of it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CalibratedPrior {
+    /// |d_t0| per axis, N·m: 3 × the torque the fit left unexplained (RMS).
+    pub disturbance_n_m: f64,
+    /// |ΔA(x̄)|, m²: 3σ of the corrected area at the bias contraction, the largest muscle's.
+    pub area_m2: f64,
+    /// |ΔA's change over h|, m²: 3σ of the fitted area slope × h.
+    pub area_shape_m2: f64,
+    /// |ΔF_r(x̄)|, N: 3σ of the fitted residual offsets, the largest.
+    pub residual_force_n: f64,
+    /// The true Coulomb friction at p̄ lies between these multiples of the
+    /// calibrated one: 1 ∓ 3σ_F / F.
+    pub friction_factor: [f64; 2],
+}
+
+impl CalibratedPrior {
+    /// The friction's half-width is at least this share of it: the fit's
+    /// family (Coulomb + viscous) is not the rig's, and its σ is that of
+    /// the family's best member.
+    pub const FRICTION_FLOOR: f64 = 0.1;
+
+    /// `base` with this box's half-widths, none wider than `base`'s.
+    pub fn applied_to(&self, base: &EstimatorPrior) -> EstimatorPrior {
+        EstimatorPrior {
+            disturbance_n_m: self.disturbance_n_m.min(base.disturbance_n_m),
+            area_m2: self.area_m2.min(base.area_m2),
+            area_shape_m2: self.area_shape_m2.min(base.area_shape_m2),
+            residual_force_n: self.residual_force_n.min(base.residual_force_n),
+            friction_factor: self.friction_factor,
+            ..base.clone()
+        }
+    }
+
+    fn check_into(&self, c: &mut Checker<'_>) {
+        c.non_negative("prior.disturbance_n_m", self.disturbance_n_m, 1e6);
+        c.non_negative("prior.area_m2", self.area_m2, 1.0);
+        c.non_negative("prior.area_shape_m2", self.area_shape_m2, 1.0);
+        c.non_negative("prior.residual_force_n", self.residual_force_n, 1e6);
+        let [lo, hi] = self.friction_factor;
+        c.range("prior.friction_factor[0]", lo, 0.0, 1.0, false);
+        c.range("prior.friction_factor[1]", hi, 1.0, 100.0, false);
+    }
 }
 
 /// Per-muscle force corrections, muscles 1–3: `A_i = g_i A + ΔA_i`,
@@ -177,6 +232,7 @@ impl NominalFile {
                 source: source.to_owned(),
                 ..Provenance::default()
             },
+            prior: None,
         }
     }
 
@@ -217,6 +273,9 @@ impl NominalFile {
 
     fn check_into(&self, c: &mut Checker<'_>) {
         self.model.check_into("model", c);
+        if let Some(prior) = &self.prior {
+            prior.check_into(c);
+        }
         let co = &self.corrections;
         let mu = &self.model.muscle;
         let reach = reachable_contractions_m(&self.model);

@@ -119,6 +119,9 @@ pub struct Calibration {
     pub duration_s: f64,
     /// Samples that did not arrive in their cycle.
     pub missed_samples: u64,
+    /// The configuration's estimator prior (its span and reference
+    /// pressure frame the box the file gets).
+    pub prior: pamrig_control::config::EstimatorPrior,
 }
 
 impl Calibration {
@@ -126,6 +129,7 @@ impl Calibration {
     pub fn nominal_file(&self, base: &Model, rig: &str) -> NominalFile {
         self.fit.nominal_file(
             base,
+            &self.prior,
             &format!(
                 "pamrig calibrate {}: held postures at several null-space pressures and quasi-static ramps, static equilibrium fit",
                 env!("CARGO_PKG_VERSION")
@@ -228,6 +232,7 @@ pub fn calibrate_on(
         params: spec.model.clone(),
         supply_pa: spec.model.air.supply_pa_gauge,
         source: "nominal model",
+        prior: None,
     };
     let mut controller = nominal.controller(ControllerKind::Diarc, &config);
     let t0 = session.time_s();
@@ -347,5 +352,6 @@ pub fn calibrate_on(
         duration_s: session.time_s() - t0,
         missed_samples: session.stats().missed_samples,
         fit,
+        prior: spec.config.diarc.prior.clone(),
     })
 }

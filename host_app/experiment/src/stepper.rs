@@ -17,7 +17,7 @@ use pamrig_control::config::{Allocation, ControllerConfig, ControllerKind};
 use pamrig_control::controller::{ControlOutput, Controller};
 use pamrig_control::indexes::{IndexAccumulator, Indexes};
 use pamrig_control::model::NominalModel;
-use pamrig_control::nominal_file::NominalFile;
+use pamrig_control::nominal_file::{CalibratedPrior, NominalFile};
 use pamrig_control::parameters::ParameterSpace;
 use pamrig_control::trajectory::{Reference, Trajectory};
 use pamrig_control::workspace::Workspace;
@@ -37,6 +37,8 @@ pub struct Nominal {
     pub supply_pa: f64,
     /// Where it came from, in words.
     pub source: &'static str,
+    /// The estimator's box a calibration measured around it, if any.
+    pub prior: Option<CalibratedPrior>,
 }
 
 impl Nominal {
@@ -48,12 +50,14 @@ impl Nominal {
                 params: file.model.clone(),
                 supply_pa: file.model.air.supply_pa_gauge,
                 source: "nominal file",
+                prior: file.prior.clone(),
             },
             None => Self {
                 model: NominalModel::new(&plant.nominal),
                 params: plant.nominal.clone(),
                 supply_pa: plant.nominal.air.supply_pa_gauge,
                 source: "plant file's [nominal]",
+                prior: None,
             },
         }
     }
@@ -63,8 +67,18 @@ impl Nominal {
         Workspace::new(self.model.clone(), &self.params, allocation, self.source)
     }
 
-    /// A fresh controller of `kind` on this model.
+    /// `config` with the estimator's prior narrowed to the calibrated box, if there is one.
+    pub fn config(&self, config: &ControllerConfig) -> ControllerConfig {
+        let mut config = config.clone();
+        if let Some(prior) = &self.prior {
+            config.diarc.prior = prior.applied_to(&config.diarc.prior);
+        }
+        config
+    }
+
+    /// A fresh controller of `kind` on this model (with its calibrated box).
     pub fn controller(&self, kind: ControllerKind, config: &ControllerConfig) -> Controller {
+        let config = &self.config(config);
         let controller = Controller::new(kind, config, self.model.clone(), self.supply_pa);
         let flip_s = self
             .workspace(&config.allocation)
@@ -504,7 +518,7 @@ pub fn metadata(
     nominal: &Nominal,
     sync_period_s: f64,
 ) -> BTreeMap<String, String> {
-    let space = ParameterSpace::for_model(&config.diarc, &nominal.model);
+    let space = ParameterSpace::for_model(&nominal.config(config).diarc, &nominal.model);
     let list =
         |v: &nalgebra::SVector<f64, 8>| serde_json::to_string(v.as_slice()).unwrap_or_default();
     [

@@ -30,7 +30,8 @@ use pamrig_sim::muscle::MuscleModel;
 use pamrig_sim::params::{Friction, Model};
 
 use super::plan::WindowKind;
-use crate::nominal_file::{Corrections, Estimate, NominalFile, Pin, Provenance};
+use crate::config::EstimatorPrior;
+use crate::nominal_file::{CalibratedPrior, Corrections, Estimate, NominalFile, Pin, Provenance};
 
 /// What one measurement window saw.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -210,6 +211,8 @@ pub struct Fit {
     pub gravity_scale: f64,
     /// The bias contraction the slopes are taken about, m.
     pub bias_contraction_m: f64,
+    /// The datasheet area at the bias contraction, m².
+    pub area_at_bias_m2: f64,
     /// Every fitted value with its standard error.
     pub estimates: Vec<Estimate>,
     /// What was pinned and why.
@@ -640,6 +643,7 @@ pub fn fit(model: &Model, observations: &[Observation]) -> Result<Fit, FitError>
         friction,
         gravity_scale,
         bias_contraction_m: x_b,
+        area_at_bias_m2: pamrig_sim::muscle::poly(&model.muscle.area_m2, x_b),
         estimates,
         pins,
         columns_full: names_of(&cols_full),
@@ -687,13 +691,50 @@ impl Fit {
         }
     }
 
+    /// The estimator's box around the fitted model (see
+    /// [`CalibratedPrior`]), with the span h and the reference pressure p̄ of
+    /// `prior`.
+    pub fn prior(&self, prior: &EstimatorPrior) -> CalibratedPrior {
+        let std = |name: &str| {
+            self.estimates
+                .iter()
+                .find(|e| e.name == name)
+                .map_or(0.0, |e| e.std_error)
+        };
+        let largest = |f: &dyn Fn(usize) -> f64| (0..3).map(f).fold(0.0, f64::max);
+        let area_at_bias = self.area_at_bias_m2;
+        let p = prior.reference_pressure_pa;
+        let f = &self.friction;
+        let coulomb = f.coulomb_n + f.coulomb_per_pa * p;
+        let sigma_f = std("coulomb_n").hypot(p * std("coulomb_per_pa"));
+        let half = (3.0 * sigma_f / coulomb).max(CalibratedPrior::FRICTION_FLOOR);
+        let half = if half.is_finite() { half.min(0.9) } else { 0.9 };
+        CalibratedPrior {
+            disturbance_n_m: 3.0 * self.residual_rms_n_m,
+            area_m2: largest(&|i| 3.0 * std(&format!("gain_{}", i + 1)) * area_at_bias),
+            area_shape_m2: largest(&|i| {
+                3.0 * std(&format!("area_slope_{}_m2_per_m", i + 1)) * prior.shape_span_m
+            }),
+            residual_force_n: largest(&|i| 3.0 * std(&format!("residual_offset_{}_n", i + 1))),
+            friction_factor: [1.0 - half, 1.0 + half],
+        }
+    }
+
     /// The nominal-model file: `base` with the fitted friction and gravity
-    /// torque, the corrections, and the provenance.
-    pub fn nominal_file(&self, base: &Model, source: &str, rig: &str) -> NominalFile {
+    /// torque, the corrections, the estimator's box from `prior`'s span and
+    /// reference pressure, and the provenance.
+    pub fn nominal_file(
+        &self,
+        base: &Model,
+        prior: &EstimatorPrior,
+        source: &str,
+        rig: &str,
+    ) -> NominalFile {
         let mut model = base.clone();
         model.friction = self.friction.clone();
         model.platform.mass_kg *= self.gravity_scale;
         NominalFile {
+            prior: Some(self.prior(prior)),
             model,
             corrections: self.corrections(),
             provenance: Provenance {
