@@ -238,10 +238,11 @@ fn the_report_times_the_settle_and_refuses_a_file_with_nothing_counted() {
     pamrig(&["report", file_s, "--with-settle", "--out", fig_s]);
     assert!(figures.join("tracking.png").exists());
 
-    // The first few kilobytes: the boot and the start of the hold at most.
+    // The first 16 KiB: the run's metadata (about 7 KB with the plant file)
+    // and the boot at most.
     let bytes = std::fs::read(&file).unwrap();
     let cut = dir.join("cut.mcap");
-    std::fs::write(&cut, &bytes[..bytes.len().min(4096)]).unwrap();
+    std::fs::write(&cut, &bytes[..bytes.len().min(16384)]).unwrap();
     let out = Command::new(env!("CARGO_BIN_EXE_pamrig"))
         .args(["report", cut.to_str().unwrap(), "--no-figures"])
         .output()
