@@ -46,7 +46,7 @@ use pamrig_timing::pacing::{Pacer, SyncTimingReport};
 
 use crate::stepper::{Log, Nominal, Settle, Stepper};
 use pamrig_session::{
-    BuiltinRig, CanLink, Direction, FrameTap, NODES, NodeView, Pacing, RigLink, Session,
+    BuiltinRig, CanLink, Cycle, Direction, FrameTap, NODES, NodeView, Pacing, RigLink, Session,
     SessionError, SessionState, SessionStats, SimHandle, Supervision,
 };
 
@@ -71,6 +71,9 @@ pub const SDO_EXCHANGES_PER_CYCLE: usize = 4;
 
 /// Cycles an SDO response is waited for ([`RESPONSE_TIMEOUT`] at 500 Hz).
 const SDO_TIMEOUT_CYCLES: u64 = 250;
+
+/// How a Start refused for want of an acknowledgement begins.
+const ACK_FIRST: &str = "acknowledge";
 
 /// Where the nodes are.
 #[derive(Clone, Debug)]
@@ -109,6 +112,8 @@ pub enum Command {
     Stop,
     /// Every node to its safe state.
     EStop,
+    /// The E-STOP or fault that stopped the nodes was seen: Start is taken again.
+    Acknowledge,
     /// NMT Reset Node to one node (id 1..=3).
     ResetNode(u8),
     /// New controller settings (already checked), applied between cycles.
@@ -206,7 +211,8 @@ pub enum Health {
     /// Heard from, nothing wrong.
     Ok,
     /// Something to look at: not operational during a run, a sample
-    /// missed, a stale setpoint, a saturated valve.
+    /// missed, a stale setpoint, a saturated valve, sent to its safe state
+    /// by an E-STOP or by another node's fault.
     Warning,
     /// Lost, tripped or in error.
     Fault,
@@ -225,8 +231,12 @@ pub struct NodeSnapshot {
     pub heartbeat_age_s: Option<f64>,
     /// Its last sample.
     pub sample: Option<NodeSample>,
+    /// How long ago its last sample came, s (`None`: none came in a cycle yet).
+    pub sample_age_s: Option<f64>,
     /// p_d of the last setpoint sent to it, Pa gauge.
     pub p_d_pa: Option<f64>,
+    /// How long ago that setpoint was sent, s.
+    pub setpoint_age_s: Option<f64>,
     /// d̂c2 of its pressure loop, Pa/s (built-in rig only).
     pub dc2_pa_s: Option<f64>,
     /// Its faults now, in words.
@@ -292,6 +302,14 @@ pub struct Snapshot {
     pub run: Option<RunSnapshot>,
     /// Whether the controller runs now.
     pub running: bool,
+    /// Link time the controller has run since the last Start, s: it stops
+    /// with the run (Stop, E-STOP, a fault) and starts again from 0 at the
+    /// next Start (`None` before the first).
+    pub run_clock_s: Option<f64>,
+    /// The nodes were sent to their safe state (E-STOP or a fault) and
+    /// nobody has acknowledged it yet: Start is refused until
+    /// [`Command::Acknowledge`].
+    pub ack_needed: bool,
     /// Controller settings in force.
     pub config: ControllerConfig,
     /// The prior box of β̂_t, [lower, upper] per coordinate, while a
@@ -385,6 +403,15 @@ pub struct LiveLoop {
     guess: Vector2<f64>,
     shutdown: bool,
     cycles: u64,
+    /// Link time of the last Start's first cycle, and of the last cycle the controller ran in.
+    run_clock: Option<(f64, f64)>,
+    /// The session's state after the last step, to see it change.
+    last_state: SessionState,
+    /// See [`Snapshot::ack_needed`].
+    ack_needed: bool,
+    /// Link time of each node's last sample that came in a cycle, and of its last setpoint.
+    sample_at_s: [Option<f64>; 3],
+    setpoint_at_s: [Option<f64>; 3],
 }
 
 /// Bus load over windows of link time.
@@ -488,6 +515,16 @@ pub fn node_health(
         faults.push("not operational".to_owned());
         worse(Health::Warning);
     }
+    // The host sent every node NMT Stop: none is controlled, whatever it reports.
+    let stopped_by = match state {
+        SessionState::EStopped => Some("the E-STOP"),
+        SessionState::Faulted => Some("a fault"),
+        _ => None,
+    };
+    if let Some(why) = stopped_by {
+        faults.push(format!("sent to its safe state by {why}"));
+        worse(Health::Warning);
+    }
     (faults, health)
 }
 
@@ -562,6 +599,11 @@ impl LiveLoop {
             guess: Vector2::zeros(),
             shutdown: false,
             cycles: 0,
+            run_clock: None,
+            last_state: SessionState::Booting,
+            ack_needed: false,
+            sample_at_s: [None; 3],
+            setpoint_at_s: [None; 3],
         };
         live.publish();
         let handle = LiveHandle {
@@ -643,6 +685,7 @@ impl LiveLoop {
             self.cycle()?;
         }
         self.cycles += 1;
+        self.note_state();
         self.step_sdo();
         self.measure_load();
         if changed || self.cycles.is_multiple_of(SNAPSHOT_EVERY) {
@@ -669,6 +712,18 @@ impl LiveLoop {
             }
             Command::EStop => {
                 self.session.estop()?;
+                // Pressed again after an acknowledgement: acknowledged again.
+                self.ack_needed = true;
+            }
+            Command::Acknowledge => {
+                self.ack_needed = false;
+                if self
+                    .message
+                    .as_deref()
+                    .is_some_and(|m| m.starts_with(ACK_FIRST))
+                {
+                    self.message = None;
+                }
             }
             Command::ResetNode(id) => {
                 self.session.reset_node(id)?;
@@ -831,12 +886,22 @@ impl LiveLoop {
             self.message = Some("the nodes have not all booted yet".to_owned());
             return Ok(());
         }
+        if self.ack_needed {
+            let why = match self.session.state() {
+                SessionState::Faulted => "the fault",
+                _ => "the E-STOP",
+            };
+            self.message = Some(format!("{ACK_FIRST} {why} before starting again"));
+            return Ok(());
+        }
         self.session.hold();
         self.session.start()?;
         // The first cycle after Start brings the first samples.
         let first = self.session.cycle()?;
+        self.note_cycle(&first);
         self.publish_row(first.t_s, None, None);
         self.session.run();
+        self.run_clock = Some((first.t_s, first.t_s));
         self.message = None;
         self.run = Some(
             Stepper::new(
@@ -932,10 +997,41 @@ impl LiveLoop {
             }
             None => (self.session.cycle()?, None, None),
         };
+        self.note_cycle(&cycle);
+        if cycle.state == SessionState::Running
+            && let Some((_, last_s)) = &mut self.run_clock
+        {
+            *last_s = cycle.t_s;
+        }
         if matches!(cycle.state, SessionState::Holding | SessionState::Running) {
             self.publish_row(cycle.t_s, output.as_ref(), reference);
         }
         Ok(())
+    }
+
+    /// What came and went in `cycle`: each node's sample, the setpoints.
+    fn note_cycle(&mut self, cycle: &Cycle) {
+        for (at, fresh) in self.sample_at_s.iter_mut().zip(cycle.fresh) {
+            if fresh {
+                *at = Some(cycle.t_s);
+            }
+        }
+        // The session sends every node a setpoint in each cycle it holds or runs.
+        if matches!(cycle.state, SessionState::Holding | SessionState::Running) {
+            self.setpoint_at_s = [Some(cycle.t_s); 3];
+        }
+    }
+
+    /// Sees the session enter its safe state (an E-STOP or a fault): an
+    /// acknowledgement is needed before the next Start.
+    fn note_state(&mut self) {
+        let state = self.session.state();
+        if state != self.last_state
+            && matches!(state, SessionState::EStopped | SessionState::Faulted)
+        {
+            self.ack_needed = true;
+        }
+        self.last_state = state;
     }
 
     fn publish_row(
@@ -1044,7 +1140,9 @@ impl LiveLoop {
                 nmt: v.nmt,
                 heartbeat_age_s: v.heartbeat_age_s(now),
                 sample: v.sample,
+                sample_age_s: self.sample_at_s[i].map(|t| now - t),
                 p_d_pa: v.setpoint.map(|p| f64::from(p.p_d_pa)),
+                setpoint_age_s: self.setpoint_at_s[i].map(|t| now - t),
                 dc2_pa_s: dc2.map(|d| f64::from(d[i])),
                 faults,
                 last_emergency: v.emergencies.last().cloned(),
@@ -1090,6 +1188,8 @@ impl LiveLoop {
                 indexes: r.indexes(),
             }),
             running,
+            run_clock_s: self.run_clock.map(|(start, last)| last - start),
+            ack_needed: self.ack_needed,
             config: self.config.clone(),
             beta_bounds: self.run.as_ref().filter(|_| running).map(|r| {
                 let space = r.controller().estimator().space();
@@ -1127,7 +1227,9 @@ fn empty_snapshot(config: &ControllerConfig) -> Snapshot {
             nmt: None,
             heartbeat_age_s: None,
             sample: None,
+            sample_age_s: None,
             p_d_pa: None,
+            setpoint_age_s: None,
             dc2_pa_s: None,
             faults: Vec::new(),
             last_emergency: None,
@@ -1137,6 +1239,8 @@ fn empty_snapshot(config: &ControllerConfig) -> Snapshot {
         foreign_by_id: Vec::new(),
         run: None,
         running: false,
+        run_clock_s: None,
+        ack_needed: false,
         config: config.clone(),
         beta_bounds: None,
         sim: None,
@@ -1382,7 +1486,7 @@ mod tests {
     }
 
     #[test]
-    fn a_silent_node_is_a_fault_in_words_and_the_others_stay_ok() {
+    fn a_silent_node_is_a_fault_in_words_and_the_others_are_only_stopped() {
         let (mut live, handle) = builtin();
         live.run_cycles(20).unwrap();
         handle.send(Command::Start {
@@ -1407,6 +1511,55 @@ mod tests {
             "{:?}",
             s.nodes[2].faults
         );
-        assert_eq!(s.nodes[0].health, Health::Ok);
+        assert_eq!(s.nodes[0].health, Health::Warning);
+        assert_eq!(
+            s.nodes[0].faults,
+            vec!["sent to its safe state by a fault".to_owned()]
+        );
+    }
+
+    #[test]
+    fn a_start_after_an_estop_is_refused_until_acknowledged_and_the_clock_stops_meanwhile() {
+        let (mut live, handle) = builtin();
+        live.run_cycles(20).unwrap();
+        let start = || Command::Start {
+            kind: ControllerKind::Diarc,
+            trajectory: Trajectory::paper_sine(),
+        };
+        handle.send(start());
+        live.run_cycles(500).unwrap();
+        let clock = handle.snapshot().run_clock_s.unwrap();
+        // 500 cycles run, give or take Start's own first one.
+        assert!(
+            (clock - 500.0 * SYNC_PERIOD_S).abs() <= SYNC_PERIOD_S,
+            "{clock}"
+        );
+        handle.send(Command::EStop);
+        live.run_cycles(300).unwrap();
+        let s = handle.snapshot();
+        assert_eq!(s.state, SessionState::EStopped);
+        assert!(s.ack_needed);
+        assert_eq!(s.run_clock_s, Some(clock));
+        // No sample came since: each node's is from the cycle before the
+        // E-STOP's, and the link's clock is at the next SYNC.
+        for n in &s.nodes {
+            let age = n.sample_age_s.unwrap();
+            assert!((age - 301.0 * SYNC_PERIOD_S).abs() < 1e-9, "{age}");
+        }
+        handle.send(start());
+        live.run_cycles(10).unwrap();
+        let s = handle.snapshot();
+        assert_eq!(s.state, SessionState::EStopped);
+        assert_eq!(
+            s.message.as_deref(),
+            Some("acknowledge the E-STOP before starting again")
+        );
+        handle.send(Command::Acknowledge);
+        handle.send(start());
+        live.run_cycles(100).unwrap();
+        let s = handle.snapshot();
+        assert_eq!(s.state, SessionState::Running);
+        assert!(!s.ack_needed && s.message.is_none());
+        assert!(s.run_clock_s.unwrap() < clock);
     }
 }
