@@ -6,7 +6,7 @@ use std::sync::{Arc, Mutex, PoisonError};
 use std::time::Instant;
 
 use egui::{Color32, Key, RichText};
-use pamrig_experiment::view::{ControllerKind, Geometry, SessionState};
+use pamrig_experiment::view::{ControllerKind, Geometry, SessionState, Trajectory};
 
 use crate::gains::GainsEditor;
 use crate::history::History;
@@ -15,7 +15,10 @@ use crate::plots::TimePlots;
 use crate::posture::{theta_plane_ui, top_view_ui};
 use crate::settings::{Settings, TrajectoryKind};
 use crate::sim_panel::SimForm;
-use pamrig_experiment::live::{Command, Health, LiveHandle, LiveThread, Row, Snapshot};
+use crate::status::{Pending, RunStatus, RunWord};
+use pamrig_experiment::live::{
+    Command, Health, LiveHandle, LiveThread, Row, SYNC_PERIOD_S, Snapshot,
+};
 
 /// Key under which the settings are stored.
 const SETTINGS_KEY: &str = "pamrig-gui-settings";
@@ -67,6 +70,10 @@ pub struct PamrigApp {
     start_pending: bool,
     ui_time_ms: f64,
     control_message: Option<String>,
+    /// The trajectory form checked this frame: the trajectory or why it is refused.
+    form: Result<Trajectory, String>,
+    /// What the status line says this frame.
+    status: RunStatus,
 }
 
 impl PamrigApp {
@@ -92,7 +99,11 @@ impl PamrigApp {
                 Err(_) => settings.config_toml = None,
             }
         }
+        let form = settings.trajectory.trajectory(live.workspace());
+        let status = RunStatus::of(&snapshot, &settings, &form);
         Self {
+            form,
+            status,
             start_pending: options.start_at_once,
             live,
             thread,
@@ -131,6 +142,11 @@ impl PamrigApp {
         &self.history
     }
 
+    /// What the status line says.
+    pub fn status(&self) -> &RunStatus {
+        &self.status
+    }
+
     fn refresh(&mut self) {
         self.rows.clear();
         self.live.drain_rows(&mut self.rows);
@@ -140,15 +156,22 @@ impl PamrigApp {
         if !replies.is_empty() {
             self.nodes.take_replies(replies, &self.live);
         }
+        self.check_form();
+    }
+
+    /// Checks the trajectory form and the status that follows from it.
+    fn check_form(&mut self) {
+        self.form = self.settings.trajectory.trajectory(self.live.workspace());
+        self.status = RunStatus::of(&self.snapshot, &self.settings, &self.form);
     }
 
     fn start(&mut self) {
-        match self.settings.trajectory.trajectory(self.live.workspace()) {
+        match &self.form {
             Ok(trajectory) => {
                 self.control_message = None;
                 self.live.send(Command::Start {
                     kind: self.settings.controller,
-                    trajectory,
+                    trajectory: *trajectory,
                 });
             }
             Err(e) => self.control_message = Some(format!("trajectory refused: {e}")),
@@ -161,92 +184,115 @@ impl PamrigApp {
 
     fn connection_bar_ui(&mut self, ui: &mut egui::Ui) {
         let s = &self.snapshot;
+        let status = &self.status;
         let ui_time_ms = self.options.show_frame_time.then_some(self.ui_time_ms);
         let mut estop_clicked = false;
-        ui.horizontal(|ui| {
-            ui.heading("pamrig");
-            ui.separator();
-            ui.label(RichText::new(&s.source).strong());
-            ui.separator();
-            let color = state_color(s.state);
-            ui.label(
-                RichText::new(s.state.name().to_uppercase())
-                    .color(color)
-                    .strong(),
+        // The right side first: what the left side holds is truncated before
+        // it reaches the E-STOP button or the frame time.
+        egui::containers::Sides::new()
+            .shrink_left()
+            .truncate()
+            .show(
+                ui,
+                |ui| {
+                    ui.shrink_clip_rect(ui.max_rect());
+                    ui.heading("pamrig");
+                    ui.separator();
+                    ui.label(RichText::new(&s.source).strong());
+                    ui.separator();
+                    ui.label(
+                        RichText::new(status.word.name())
+                            .color(word_color(status.word))
+                            .strong(),
+                    );
+                    if status.ack_needed {
+                        ui.label(RichText::new("ack needed").color(AMBER))
+                            .on_hover_text("Start waits for Acknowledge");
+                    }
+                    ui.separator();
+                    let clock = match status.run_clock_s {
+                        Some(t) => format!("t {t:.1} s"),
+                        None => "t –".to_owned(),
+                    };
+                    let clock = RichText::new(clock);
+                    ui.label(if s.running {
+                        clock
+                    } else {
+                        clock.color(ui.visuals().weak_text_color())
+                    })
+                    .on_hover_text("Run clock: since the last Start, stopped with the run");
+                    if let Some(path) = &s.recording {
+                        ui.separator();
+                        ui.label(
+                            RichText::new(format!("REC {}", path.display()))
+                                .color(Color32::from_rgb(230, 60, 60)),
+                        );
+                    }
+                    ui.separator();
+                    ui.label(match s.bus_load_percent {
+                        Some(p) => format!("bus load {p:.1} %"),
+                        None => "bus load –".to_owned(),
+                    });
+                    ui.separator();
+                    let st = &s.stats;
+                    ui.label(format!(
+                        "rx {}  tx {}  rejected {}  error {}",
+                        st.frames_rx, st.frames_tx, st.rejected_frames, st.error_frames
+                    ));
+                    ui.separator();
+                    let missed = RichText::new(format!("missed samples {}", st.missed_samples));
+                    ui.label(if st.missed_samples > 0 {
+                        missed.color(AMBER)
+                    } else {
+                        missed
+                    });
+                    if let Some(t) = &s.sync_timing {
+                        ui.separator();
+                        sync_timing_label(ui, t);
+                    }
+                    if st.foreign_frames > 0 {
+                        ui.separator();
+                        let per_id: Vec<String> = s
+                            .foreign_by_id
+                            .iter()
+                            .map(|(name, n)| format!("{name} {n}"))
+                            .collect();
+                        ui.label(
+                            RichText::new(format!("foreign frames {}", st.foreign_frames))
+                                .color(Color32::from_rgb(230, 60, 60))
+                                .strong(),
+                        )
+                        .on_hover_text(format!(
+                            "frames from another transmitter on the host's identifiers: {}",
+                            per_id.join(", ")
+                        ));
+                    }
+                    if s.rows_dropped > 0 {
+                        ui.separator();
+                        ui.label(format!("rows not drawn {}", s.rows_dropped));
+                    }
+                },
+                |ui| {
+                    let estop = egui::Button::new(
+                        RichText::new("E-STOP")
+                            .size(22.0)
+                            .strong()
+                            .color(Color32::WHITE),
+                    )
+                    .fill(Color32::from_rgb(200, 30, 30))
+                    .min_size(egui::vec2(150.0, 40.0));
+                    if ui
+                        .add(estop)
+                        .on_hover_text("Every node to its safe state (Esc)")
+                        .clicked()
+                    {
+                        estop_clicked = true;
+                    }
+                    if let Some(ms) = ui_time_ms {
+                        ui.label(RichText::new(format!("ui {ms:.1} ms")).small().weak());
+                    }
+                },
             );
-            ui.separator();
-            ui.label(format!("t {:.1} s", s.time_s));
-            ui.separator();
-            ui.label(match s.bus_load_percent {
-                Some(p) => format!("bus load {p:.1} %"),
-                None => "bus load –".to_owned(),
-            });
-            ui.separator();
-            let st = &s.stats;
-            ui.label(format!(
-                "rx {}  tx {}  rejected {}  error {}",
-                st.frames_rx, st.frames_tx, st.rejected_frames, st.error_frames
-            ));
-            ui.separator();
-            let missed = RichText::new(format!("missed samples {}", st.missed_samples));
-            ui.label(if st.missed_samples > 0 {
-                missed.color(Color32::from_rgb(230, 160, 40))
-            } else {
-                missed
-            });
-            if let Some(t) = &s.sync_timing {
-                ui.separator();
-                sync_timing_label(ui, t);
-            }
-            if st.foreign_frames > 0 {
-                ui.separator();
-                let per_id: Vec<String> = s
-                    .foreign_by_id
-                    .iter()
-                    .map(|(name, n)| format!("{name} {n}"))
-                    .collect();
-                ui.label(
-                    RichText::new(format!("foreign frames {}", st.foreign_frames))
-                        .color(Color32::from_rgb(230, 60, 60))
-                        .strong(),
-                )
-                .on_hover_text(format!(
-                    "frames from another transmitter on the host's identifiers: {}",
-                    per_id.join(", ")
-                ));
-            }
-            if s.rows_dropped > 0 {
-                ui.separator();
-                ui.label(format!("rows not drawn {}", s.rows_dropped));
-            }
-            if let Some(path) = &s.recording {
-                ui.separator();
-                ui.label(
-                    RichText::new(format!("REC {}", path.display()))
-                        .color(Color32::from_rgb(230, 60, 60)),
-                );
-            }
-            ui.with_layout(egui::Layout::right_to_left(egui::Align::Center), |ui| {
-                let estop = egui::Button::new(
-                    RichText::new("E-STOP")
-                        .size(22.0)
-                        .strong()
-                        .color(Color32::WHITE),
-                )
-                .fill(Color32::from_rgb(200, 30, 30))
-                .min_size(egui::vec2(150.0, 40.0));
-                if ui
-                    .add(estop)
-                    .on_hover_text("Every node to its safe state (Esc)")
-                    .clicked()
-                {
-                    estop_clicked = true;
-                }
-                if let Some(ms) = ui_time_ms {
-                    ui.label(RichText::new(format!("ui {ms:.1} ms")).small().weak());
-                }
-            });
-        });
         if estop_clicked {
             self.estop();
         }
@@ -255,12 +301,21 @@ impl PamrigApp {
     fn controls_ui(&mut self, ui: &mut egui::Ui) {
         ui.heading("Run");
         let state = self.snapshot.state;
+        let ack_needed = self.snapshot.ack_needed;
         ui.horizontal(|ui| {
-            let can_start = state != SessionState::Booting;
-            if ui
-                .add_enabled(can_start, egui::Button::new("Start"))
-                .clicked()
-            {
+            let why_not = if state == SessionState::Booting {
+                Some("the nodes have not all booted yet")
+            } else if ack_needed {
+                Some("the nodes were sent to their safe state: Acknowledge first")
+            } else if self.form.is_err() {
+                Some("the trajectory is refused")
+            } else {
+                None
+            };
+            let start = ui
+                .add_enabled(why_not.is_none(), egui::Button::new("Start"))
+                .on_disabled_hover_text(why_not.unwrap_or_default());
+            if start.clicked() {
                 self.start();
             }
             if ui
@@ -270,14 +325,28 @@ impl PamrigApp {
             {
                 self.live.send(Command::Stop);
             }
+            let what = match state {
+                SessionState::Faulted => "the fault",
+                _ => "the E-STOP",
+            };
+            if ui
+                .add_enabled(ack_needed, egui::Button::new("Acknowledge"))
+                .on_hover_text(format!(
+                    "The nodes were sent to their safe state by {what}: acknowledge it to allow Start"
+                ))
+                .clicked()
+            {
+                self.control_message = None;
+                self.live.send(Command::Acknowledge);
+            }
         });
-        if let Some(m) = self
+        // One line is kept for the answer whether or not there is one, so
+        // that what comes and goes there moves nothing below.
+        let message = self
             .control_message
-            .as_ref()
-            .or(self.snapshot.message.as_ref())
-        {
-            ui.colored_label(Color32::from_rgb(230, 120, 40), m);
-        }
+            .as_deref()
+            .or(self.snapshot.message.as_deref());
+        reserved_rows_ui(ui, 2, message, AMBER);
         ui.add_space(4.0);
         ui.horizontal(|ui| {
             ui.label("Controller");
@@ -295,42 +364,64 @@ impl PamrigApp {
                 ui.selectable_value(&mut form.kind, kind, kind.label());
             }
         });
+        // No range on the boxes: a value the rig cannot take is refused below
+        // in the words of the check Start makes, not clamped out of sight.
         egui::Grid::new("trajectory_form")
             .num_columns(3)
             .show(ui, |ui| match form.kind {
                 TrajectoryKind::Sine => {
-                    pair_ui(ui, "amplitude, °", &mut form.amplitude_deg, 0.1);
-                    ui.label("period, s");
-                    ui.add(
-                        egui::DragValue::new(&mut form.period_s)
-                            .speed(0.1)
-                            .range(0.5..=120.0),
-                    );
+                    pair_ui(ui, "amplitude", &mut form.amplitude_deg, 0.1);
+                    let l = ui.label("period, s");
+                    ui.add(egui::DragValue::new(&mut form.period_s).speed(0.1))
+                        .labelled_by(l.id);
                     ui.end_row();
                 }
                 TrajectoryKind::Step => {
-                    pair_ui(ui, "target, °", &mut form.target_deg, 0.1);
-                    ui.label("duration, s");
-                    ui.add(
-                        egui::DragValue::new(&mut form.step_duration_s)
-                            .speed(0.1)
-                            .range(0.1..=30.0),
-                    );
+                    pair_ui(ui, "target", &mut form.target_deg, 0.1);
+                    let l = ui.label("duration, s");
+                    ui.add(egui::DragValue::new(&mut form.step_duration_s).speed(0.1))
+                        .labelled_by(l.id);
                     ui.end_row();
                 }
-                TrajectoryKind::Hold => pair_ui(ui, "posture, °", &mut form.target_deg, 0.1),
+                TrajectoryKind::Hold => pair_ui(ui, "posture", &mut form.target_deg, 0.1),
                 TrajectoryKind::Varying => {
                     ui.label("(3°, −6°) then (6°, 1°) at 45 s, 15 s period");
                     ui.end_row();
                 }
             });
-        // Why Start would refuse what the boxes hold, while they are edited.
-        if let Err(why) = form.trajectory(self.live.workspace()) {
-            ui.label(RichText::new(why).color(ui.visuals().warn_fg_color))
+        // The form as edited in this frame.
+        self.check_form();
+        // Why Start refuses what the boxes hold, in full: the user is reading it.
+        if let Err(why) = &self.form {
+            ui.label(RichText::new(format!("refused: {why}")).color(ui.visuals().warn_fg_color))
                 .on_hover_text("Start refuses this trajectory");
         }
-        if let Some(run) = &self.snapshot.run {
-            ui.label(if run.t_s < 0.0 {
+        // What the run goes on with, and what waits for the next Start.
+        let running = self.snapshot.run.as_ref().filter(|_| self.snapshot.running);
+        let pending: Vec<String> = self
+            .status
+            .pending
+            .iter()
+            .map(|p| match p {
+                Pending::Controller => {
+                    format!("controller {}", kind_name(self.settings.controller))
+                }
+                Pending::Trajectory => {
+                    format!("trajectory {}", self.settings.trajectory.kind.label())
+                }
+            })
+            .collect();
+        let pending = match running {
+            Some(run) if !pending.is_empty() => Some(format!(
+                "pending, applies at the next Start: {}; the run goes on as {} along its own trajectory",
+                pending.join(", "),
+                kind_name(run.kind)
+            )),
+            _ => None,
+        };
+        reserved_rows_ui(ui, 2, pending.as_deref(), AMBER);
+        let run_line = self.snapshot.run.as_ref().map(|run| {
+            if run.t_s < 0.0 {
                 format!("{}: settling, {:.1} s", kind_name(run.kind), -run.t_s)
             } else if run.settling {
                 format!(
@@ -341,8 +432,10 @@ impl PamrigApp {
                 )
             } else {
                 format!("{}: t = {:.1} s", kind_name(run.kind), run.t_s)
-            });
-        }
+            }
+        });
+        let color = ui.visuals().text_color();
+        reserved_rows_ui(ui, 1, run_line.as_deref(), color);
         ui.add_space(6.0);
         ui.horizontal(|ui| {
             let label = ui.label("MCAP file");
@@ -372,7 +465,7 @@ impl PamrigApp {
         let mut reset = None;
         egui::Grid::new("nodes")
             .striped(true)
-            .num_columns(10)
+            .num_columns(11)
             .show(ui, |ui| {
                 for h in [
                     "node",
@@ -382,6 +475,7 @@ impl PamrigApp {
                     "p_d, kPa",
                     "x, mm",
                     "u (cmd)",
+                    "sample age",
                     "d_c2, kPa/s",
                     "faults",
                 ] {
@@ -402,18 +496,58 @@ impl PamrigApp {
                         Some(a) => format!("{:.0} ms", a * 1e3),
                         None => "–".to_owned(),
                     });
+                    // A value older than a cycle is greyed: the node (or the
+                    // host) has sent nothing newer since.
+                    let weak = ui.visuals().weak_text_color();
+                    let sample_stale = is_stale(n.sample_age_s);
+                    let value = |text: String, stale: bool, age: Option<f64>| {
+                        let rich = RichText::new(text);
+                        if stale {
+                            (rich.color(weak), Some(age_words(age)))
+                        } else {
+                            (rich, None)
+                        }
+                    };
+                    let show = |ui: &mut egui::Ui, (text, why): (RichText, Option<String>)| {
+                        let r = ui.label(text);
+                        if let Some(why) = why {
+                            r.on_hover_text(format!("stale: {why}"));
+                        }
+                    };
+                    let p_d = match n.p_d_pa {
+                        Some(p) => value(
+                            format!("{:.1}", p * 1e-3),
+                            is_stale(n.setpoint_age_s),
+                            n.setpoint_age_s,
+                        ),
+                        None => (RichText::new("–"), None),
+                    };
                     match n.sample {
                         Some(s) => {
-                            ui.label(format!("{:.1}", s.pressure_pa * 1e-3));
-                            ui.label(
-                                n.p_d_pa
-                                    .map_or("–".to_owned(), |p| format!("{:.1}", p * 1e-3)),
+                            let age = n.sample_age_s;
+                            show(
+                                ui,
+                                value(format!("{:.1}", s.pressure_pa * 1e-3), sample_stale, age),
                             );
-                            ui.label(format!("{:.2}", s.contraction_m * 1e3));
-                            ui.label(format!("{:+.1} %", s.duty_cmd * 100.0));
+                            show(ui, p_d);
+                            show(
+                                ui,
+                                value(format!("{:.2}", s.contraction_m * 1e3), sample_stale, age),
+                            );
+                            show(
+                                ui,
+                                value(format!("{:+.1} %", s.duty_cmd * 100.0), sample_stale, age),
+                            );
+                            ui.label(if sample_stale {
+                                RichText::new(age_words(age)).color(AMBER)
+                            } else {
+                                RichText::new("live").color(weak)
+                            });
                         }
                         None => {
-                            for _ in 0..4 {
+                            ui.label("–");
+                            show(ui, p_d);
+                            for _ in 0..3 {
                                 ui.label("–");
                             }
                         }
@@ -533,23 +667,73 @@ fn save_png(image: &egui::ColorImage, path: &std::path::Path) -> Result<(), Stri
         .map_err(|e| format!("cannot write {}: {e}", path.display()))
 }
 
-fn pair_ui(ui: &mut egui::Ui, label: &str, v: &mut [f64; 2], speed: f64) {
-    ui.label(label);
+/// Two boxes (θx, θy) in degrees after the label "`what`, °", each named
+/// for screen readers and tests ("amplitude θx, °").
+fn pair_ui(ui: &mut egui::Ui, what: &str, v: &mut [f64; 2], speed: f64) {
+    ui.label(format!("{what}, °"));
     ui.horizontal(|ui| {
-        ui.add(
-            egui::DragValue::new(&mut v[0])
-                .speed(speed)
-                .prefix("x ")
-                .range(-10.0..=10.0),
-        );
-        ui.add(
-            egui::DragValue::new(&mut v[1])
-                .speed(speed)
-                .prefix("y ")
-                .range(-10.0..=10.0),
-        );
+        for (value, axis) in v.iter_mut().zip(["x", "y"]) {
+            ui.add(
+                egui::DragValue::new(value)
+                    .speed(speed)
+                    .prefix(format!("{axis} ")),
+            )
+            .accessible_name(format!("{what} θ{axis}, °"));
+        }
     });
     ui.end_row();
+}
+
+/// `text` in at most `rows` lines (elided beyond, the whole on hover), in
+/// a space `rows` lines high whether there is a text or not.
+fn reserved_rows_ui(ui: &mut egui::Ui, rows: usize, text: Option<&str>, color: Color32) {
+    let font = egui::TextStyle::Body.resolve(ui.style());
+    // As high as a text of that many lines is laid out.
+    let lines = vec!["–"; rows.max(1)].join("\n");
+    let height = ui
+        .fonts_mut(|f| f.layout_no_wrap(lines, font.clone(), color))
+        .size()
+        .y;
+    ui.vertical(|ui| {
+        ui.set_min_height(height);
+        if let Some(text) = text {
+            let mut job =
+                egui::text::LayoutJob::simple(text.to_owned(), font, color, ui.available_width());
+            job.wrap.max_rows = rows;
+            ui.add(egui::Label::new(job).wrap());
+        }
+    });
+}
+
+/// Amber: something to look at.
+const AMBER: Color32 = Color32::from_rgb(230, 160, 40);
+
+/// Colour of the GUI's word for the run.
+pub fn word_color(word: RunWord) -> Color32 {
+    state_color(match word {
+        RunWord::Booting => SessionState::Booting,
+        RunWord::Idle => SessionState::Ready,
+        RunWord::Running => SessionState::Running,
+        RunWord::Stopped => SessionState::Holding,
+        RunWord::EStopped => SessionState::EStopped,
+        RunWord::Faulted => SessionState::Faulted,
+    })
+}
+
+/// Whether a value this old (s; `None`: of unknown age) is older than a cycle.
+fn is_stale(age_s: Option<f64>) -> bool {
+    // A value of the last cycle is one period old when the snapshot is
+    // taken, at the next SYNC.
+    age_s.is_none_or(|a| a > 1.5 * SYNC_PERIOD_S)
+}
+
+/// A stale value's age in words.
+fn age_words(age_s: Option<f64>) -> String {
+    match age_s {
+        Some(a) if a < 1.0 => format!("{:.0} ms ago", a * 1e3),
+        Some(a) => format!("{a:.1} s ago"),
+        None => "age unknown".to_owned(),
+    }
 }
 
 /// Colour of a session state.
@@ -590,6 +774,10 @@ impl eframe::App for PamrigApp {
             self.start();
         }
         egui::Panel::top("connection").show(ui, |ui| self.connection_bar_ui(ui));
+        // The one-line status, for a reader of the accessibility tree as much as for a person.
+        egui::Panel::bottom("status").show(ui, |ui| {
+            ui.add(egui::Label::new(RichText::new(self.status.line()).monospace()).truncate());
+        });
         egui::Panel::left("controls")
             .resizable(true)
             .default_size(330.0)

@@ -14,6 +14,7 @@ pub mod plots;
 pub mod posture;
 pub mod settings;
 pub mod sim_panel;
+pub mod status;
 
 mod window;
 

@@ -12,6 +12,8 @@ use egui_kittest::kittest::{NodeT as _, Queryable};
 use egui_kittest::{Harness, SnapshotOptions};
 use pamrig_control::config::ControllerConfig;
 use pamrig_experiment::live::{LiveLoop, LiveOptions, SYNC_PERIOD_S, Source};
+use pamrig_experiment::stepper::Nominal;
+use pamrig_experiment::view::{ControllerKind, Trajectory};
 use pamrig_gui::{AppOptions, PamrigApp};
 use pamrig_protocol::NmtState;
 use pamrig_session::{BuiltinRig, SessionState};
@@ -31,6 +33,11 @@ impl Rig<'_> {
 
     /// The GUI on `link`, the default plant's rig, nodes booted.
     fn on(link: BuiltinRig) -> Self {
+        Self::with(link, 1480.0, false)
+    }
+
+    /// The GUI `width` points wide on `link`, the frame time shown or not, nodes booted.
+    fn with(link: BuiltinRig, width: f32, show_frame_time: bool) -> Self {
         let plant = PlantFile::ideal_plant().unwrap();
         let options = LiveOptions {
             source: Source::Builtin,
@@ -45,11 +52,11 @@ impl Rig<'_> {
             start_at_once: false,
             screenshot: None,
             config_from_file: true,
-            show_frame_time: false,
+            show_frame_time,
             close_on: None,
         };
         let ui = Harness::builder()
-            .with_size(egui::vec2(1480.0, 920.0))
+            .with_size(egui::vec2(width, 920.0))
             .build_eframe(move |_cc| PamrigApp::new(handle, None, app_options, None));
         let mut rig = Rig { live, ui };
         rig.frame();
@@ -96,20 +103,80 @@ impl Rig<'_> {
 
     /// Every text painted in the last frame, and where, in points.
     fn painted_texts(&self) -> Vec<(String, egui::Rect)> {
-        fn walk(shape: &egui::Shape, out: &mut Vec<(String, egui::Rect)>) {
+        self.painted()
+            .into_iter()
+            .map(|(text, rect, _)| (text, rect))
+            .collect()
+    }
+
+    /// Every text painted in the last frame, where (in points, within its
+    /// clip rect) and in which colour (its first section's).
+    fn painted(&self) -> Vec<(String, egui::Rect, egui::Color32)> {
+        fn walk(
+            shape: &egui::Shape,
+            clip: egui::Rect,
+            out: &mut Vec<(String, egui::Rect, egui::Color32)>,
+        ) {
             match shape {
                 egui::Shape::Text(t) => {
-                    out.push((t.galley.text().to_owned(), t.visual_bounding_rect()));
+                    let color = t
+                        .galley
+                        .job
+                        .sections
+                        .first()
+                        .map(|s| s.format.color)
+                        .filter(|c| *c != egui::Color32::PLACEHOLDER)
+                        .unwrap_or(t.fallback_color);
+                    let color = t.override_text_color.unwrap_or(color);
+                    let rect = t.visual_bounding_rect().intersect(clip);
+                    if rect.is_positive() {
+                        out.push((t.galley.text().to_owned(), rect, color));
+                    }
                 }
-                egui::Shape::Vec(shapes) => shapes.iter().for_each(|s| walk(s, out)),
+                egui::Shape::Vec(shapes) => shapes.iter().for_each(|s| walk(s, clip, out)),
                 _ => {}
             }
         }
         let mut out = Vec::new();
         for clipped in &self.ui.output().shapes {
-            walk(&clipped.shape, &mut out);
+            walk(&clipped.shape, clipped.clip_rect, &mut out);
         }
         out
+    }
+
+    /// The one-line status the app shows.
+    fn status_line(&self) -> String {
+        let line = self.ui.get_by_label_contains("state: ");
+        line.value().unwrap_or_default()
+    }
+
+    /// The run clock of the connection bar ("t 12.3 s"), s.
+    fn clock_s(&self) -> f64 {
+        let clocks: Vec<f64> = self
+            .ui
+            .query_all_by(|n| {
+                n.role() == egui::accesskit::Role::Label
+                    && n.value()
+                        .as_deref()
+                        .and_then(|v| {
+                            v.strip_prefix("t ")?
+                                .strip_suffix(" s")?
+                                .parse::<f64>()
+                                .ok()
+                        })
+                        .is_some()
+            })
+            .map(|n| {
+                let v = n.value().unwrap_or_default();
+                v[2..v.len() - 2].parse().unwrap()
+            })
+            .collect();
+        assert_eq!(clocks.len(), 1, "{clocks:?}");
+        clocks[0]
+    }
+
+    fn is_enabled(&self, label: &str) -> bool {
+        !self.ui.get_by_label(label).accesskit_node().is_disabled()
     }
 
     /// Replaces the text of the field labelled `label`.
@@ -267,7 +334,20 @@ fn silenced_node() -> Rig<'static> {
     rig.click("silence node 2");
     rig.run_s(0.5);
     assert!(rig.node_label(2).contains("FAULT"), "{}", rig.node_label(2));
-    assert!(rig.node_label(1).contains("OK"), "{}", rig.node_label(1));
+    // The others are not faulty, but not controlled either: amber, with why.
+    for id in [1, 3] {
+        assert!(
+            rig.node_label(id).contains("WARN"),
+            "{}",
+            rig.node_label(id)
+        );
+    }
+    assert_eq!(
+        rig.ui
+            .query_all_by_label("sent to its safe state by a fault")
+            .count(),
+        2
+    );
     assert_eq!(rig.ui.state().snapshot().state, SessionState::Faulted);
     rig
 }
@@ -584,4 +664,307 @@ fn node_settings_snapshot() {
     rig.settle_layout();
     rig.ui
         .snapshot_options("gui_node_settings", &snapshot_options());
+}
+
+#[test]
+fn the_run_clock_stops_on_stop_estop_and_fault() {
+    let mut rig = Rig::new();
+    rig.click("Start");
+    rig.run_s(2.0);
+    let running = rig.clock_s();
+    assert!((1.9..=2.1).contains(&running), "{running}");
+    for (stop, state) in [
+        ("Stop", SessionState::Holding),
+        ("E-STOP", SessionState::EStopped),
+    ] {
+        rig.click(stop);
+        rig.run_s(0.1);
+        assert_eq!(rig.ui.state().snapshot().state, state);
+        let stopped = rig.clock_s();
+        rig.run_s(3.0);
+        assert_eq!(rig.clock_s(), stopped, "after {stop}");
+        if state == SessionState::EStopped {
+            rig.click("Acknowledge");
+            rig.run_s(0.02);
+        }
+        // Each Start starts the clock again from 0.
+        rig.click("Start");
+        rig.run_s(1.0);
+        assert_eq!(rig.ui.state().snapshot().state, SessionState::Running);
+        let again = rig.clock_s();
+        assert!(
+            (0.9..=1.1).contains(&again),
+            "{again} after {stop} and Start"
+        );
+    }
+    rig.run_s(2.0);
+    rig.click("silence node 2");
+    rig.run_s(0.5);
+    assert_eq!(rig.ui.state().snapshot().state, SessionState::Faulted);
+    let stopped = rig.clock_s();
+    rig.run_s(3.0);
+    assert_eq!(rig.clock_s(), stopped, "after the fault");
+    assert!(
+        rig.status_line().contains(&format!(
+            "run_s={:.2}",
+            rig.ui.state().snapshot().run_clock_s.unwrap()
+        )),
+        "{}",
+        rig.status_line()
+    );
+}
+
+/// The row of node `id` in the node table: each text painted in it, with its column's header.
+fn node_row(rig: &Rig, id: u8) -> Vec<(String, String, egui::Color32)> {
+    let row = rig.ui.get_by_label_contains(&format!("node {id} ·")).rect();
+    let headers: Vec<(String, egui::Rect)> =
+        ["p, kPa", "p_d, kPa", "x, mm", "u (cmd)", "sample age"]
+            .iter()
+            .map(|h| ((*h).to_owned(), rig.ui.get_by_label(h).rect()))
+            .collect();
+    rig.painted()
+        .into_iter()
+        .filter(|(_, r, _)| r.center().y > row.top() && r.center().y < row.bottom())
+        .filter_map(|(text, r, color)| {
+            let (header, _) = headers
+                .iter()
+                .find(|(_, h)| (h.left() - r.left()).abs() < 3.0)?;
+            Some((header.clone(), text, color))
+        })
+        .collect()
+}
+
+#[test]
+fn values_older_than_a_cycle_are_greyed_with_their_age() {
+    let mut rig = Rig::new();
+    rig.click("Start");
+    rig.run_s(2.0);
+    let live = node_row(&rig, 1);
+    assert_eq!(live.len(), 5, "{live:?}");
+    let weak = rig.ui.ctx.global_style().visuals.weak_text_color();
+    let colour = |row: &[(String, String, egui::Color32)], h: &str| {
+        row.iter().find(|(header, _, _)| header == h).unwrap().2
+    };
+    for h in ["p, kPa", "p_d, kPa", "u (cmd)"] {
+        assert_ne!(colour(&live, h), weak, "{h} greyed while live: {live:?}");
+    }
+    rig.click("E-STOP");
+    rig.run_s(1.0);
+    let stale = node_row(&rig, 1);
+    for h in ["p, kPa", "p_d, kPa", "x, mm", "u (cmd)"] {
+        assert_eq!(colour(&stale, h), weak, "{h} not greyed: {stale:?}");
+    }
+    // The age: the E-STOP was 1 s and a frame ago; the last sample came in the cycle before it.
+    let (_, age, _) = stale.iter().find(|(h, _, _)| h == "sample age").unwrap();
+    let age_s: f64 = age.strip_suffix(" s ago").unwrap().parse().unwrap();
+    let expected = rig.ui.state().snapshot().nodes[0].sample_age_s.unwrap();
+    assert!((1.0..1.1).contains(&expected), "{expected}");
+    assert_eq!(age_s, (expected * 10.0).round() / 10.0, "{age}");
+}
+
+#[test]
+fn after_an_estop_every_node_is_amber_with_the_reason() {
+    let mut rig = Rig::new();
+    rig.click("Start");
+    rig.run_s(2.5);
+    assert!(rig.node_label(1).contains("OK"), "{}", rig.node_label(1));
+    rig.click("E-STOP");
+    rig.run_s(0.5);
+    for id in 1..=3 {
+        assert!(
+            rig.node_label(id).contains("WARN"),
+            "{}",
+            rig.node_label(id)
+        );
+    }
+    assert_eq!(
+        rig.ui
+            .query_all_by_label("sent to its safe state by the E-STOP")
+            .count(),
+        3
+    );
+}
+
+#[test]
+fn a_restart_after_an_estop_or_a_fault_waits_for_acknowledge() {
+    let mut rig = Rig::new();
+    rig.click("Start");
+    rig.run_s(1.0);
+    assert!(!rig.is_enabled("Acknowledge"));
+    rig.click("E-STOP");
+    rig.run_s(0.1);
+    assert!(
+        !rig.is_enabled("Start"),
+        "Start is offered after the E-STOP"
+    );
+    // A click on it does nothing: the nodes stay in their safe state.
+    rig.click("Start");
+    rig.run_s(0.5);
+    assert_eq!(rig.rig_nmt(), vec![NmtState::Stopped; 3]);
+    let line = rig.status_line();
+    assert!(
+        line.starts_with("state: E-STOPPED ") && line.contains(" ack=needed "),
+        "{line}"
+    );
+    rig.click("Acknowledge");
+    rig.run_s(0.02);
+    assert!(
+        rig.status_line().contains(" ack=none "),
+        "{}",
+        rig.status_line()
+    );
+    assert!(rig.is_enabled("Start"));
+    rig.click("Start");
+    rig.run_s(2.5);
+    assert_eq!(rig.rig_nmt(), vec![NmtState::Operational; 3]);
+    assert!(rig.status_line().starts_with("state: RUNNING "));
+    rig.click("silence node 2");
+    rig.run_s(0.5);
+    let line = rig.status_line();
+    assert!(
+        line.starts_with("state: FAULTED ") && line.contains(" ack=needed "),
+        "{line}"
+    );
+    assert!(!rig.is_enabled("Start"), "Start is offered after the fault");
+    assert!(rig.is_enabled("Acknowledge"));
+}
+
+#[test]
+fn an_edit_during_a_run_is_shown_pending_until_the_next_start() {
+    let mut rig = Rig::new();
+    rig.click("Start");
+    rig.run_s(1.0);
+    assert!(
+        rig.status_line().contains(" pending=none "),
+        "{}",
+        rig.status_line()
+    );
+    rig.click("DARC");
+    rig.run_s(0.5);
+    let run = rig.ui.state().snapshot().run.clone().unwrap();
+    assert_eq!(run.kind, ControllerKind::Diarc);
+    assert!(
+        rig.status_line().contains(" pending=controller "),
+        "{}",
+        rig.status_line()
+    );
+    rig.ui.get_by_label(
+        "pending, applies at the next Start: controller DARC; the run goes on as DIARC \
+         along its own trajectory",
+    );
+    rig.click("step");
+    rig.frame();
+    assert!(
+        rig.status_line()
+            .contains(" pending=controller,trajectory "),
+        "{}",
+        rig.status_line()
+    );
+    rig.ui
+        .get_by_label_contains("controller DARC, trajectory step");
+    // Applied at the next Start: nothing is pending any more.
+    rig.click("Start");
+    rig.run_s(0.5);
+    let run = rig.ui.state().snapshot().run.clone().unwrap();
+    assert_eq!(run.kind, ControllerKind::Darc);
+    assert!(matches!(run.trajectory, Trajectory::SmoothStep { .. }));
+    assert!(
+        rig.status_line().contains(" pending=none "),
+        "{}",
+        rig.status_line()
+    );
+    assert!(rig.ui.query_by_label_contains("pending, applies").is_none());
+}
+
+#[test]
+fn an_amplitude_beyond_the_workspace_is_refused_in_the_words_of_the_cli() {
+    let mut rig = Rig::new();
+    rig.type_into("amplitude θx, °", "30");
+    assert_eq!(rig.ui.state().settings().trajectory.amplitude_deg[0], 30.0);
+    // The words `pamrig run --amp-deg 30,5` refuses it with: the workspace's check.
+    let plant = PlantFile::ideal_plant().unwrap();
+    let config = ControllerConfig::paper().unwrap();
+    let workspace = Nominal::of(&plant, None).workspace(&config.allocation);
+    let sine = Trajectory::Sine {
+        amplitude_rad: [30f64.to_radians(), 5f64.to_radians()],
+        period_s: 15.0,
+        phase_rad: [0.0, 0.0],
+    };
+    let why = workspace.check(&sine).unwrap_err().to_string();
+    assert!(why.contains("30.00°"), "{why}");
+    rig.ui.get_by_label(&format!("refused: {why}"));
+    assert!(
+        rig.status_line().ends_with(" refused=trajectory"),
+        "{}",
+        rig.status_line()
+    );
+    assert!(!rig.is_enabled("Start"));
+    rig.type_into("amplitude θx, °", "4");
+    assert!(rig.ui.query_by_label_contains("refused:").is_none());
+    assert!(
+        rig.status_line().ends_with(" refused=none"),
+        "{}",
+        rig.status_line()
+    );
+    assert!(rig.is_enabled("Start"));
+}
+
+/// Where the widgets below the Run section's message line are.
+fn below_the_message(rig: &Rig) -> Vec<egui::Rect> {
+    ["Controller", "Trajectory", "MCAP file", "Gains"]
+        .iter()
+        .map(|l| rig.ui.get_all_by_label(l).next().unwrap().rect())
+        .collect()
+}
+
+#[test]
+fn the_record_result_moves_nothing_below_it() {
+    let dir = std::env::temp_dir().join(format!("pamrig-gui-record-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("run.mcap");
+    let mut rig = Rig::new();
+    rig.type_into("MCAP file", path.to_str().unwrap());
+    rig.click("Start");
+    rig.run_s(0.5);
+    let before = below_the_message(&rig);
+    rig.click("Record");
+    rig.run_s(0.5);
+    rig.click("Stop recording");
+    rig.run_s(0.1);
+    rig.ui.get_by_label_contains("recorded ");
+    assert_eq!(below_the_message(&rig), before);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn nothing_in_the_connection_bar_overlaps_while_recording_with_the_frame_time_shown() {
+    let dir = std::env::temp_dir().join(format!("pamrig-gui-rec-bar-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let plant = PlantFile::ideal_plant().unwrap();
+    // The window as small as a laptop's screen leaves it.
+    let mut rig = Rig::with(BuiltinRig::new(&plant, SYNC_PERIOD_S), 1280.0, true);
+    rig.type_into("MCAP file", dir.join("pamrig.mcap").to_str().unwrap());
+    rig.click("Start");
+    rig.click("Record");
+    rig.run_s(0.5);
+    rig.frame();
+    let estop = rig.ui.get_by_label("E-STOP").rect();
+    let bar: Vec<(String, egui::Rect)> = rig
+        .painted_texts()
+        .into_iter()
+        .filter(|(_, r)| r.bottom() <= estop.bottom() + 1.0)
+        .collect();
+    let rec = bar.iter().find(|(t, _)| t.starts_with("REC ")).unwrap();
+    let ui_time = bar.iter().find(|(t, _)| t.starts_with("ui ")).unwrap();
+    assert!(rec.1.right() < ui_time.1.left(), "{bar:?}");
+    for (i, (a, ra)) in bar.iter().enumerate() {
+        for (b, rb) in &bar[i + 1..] {
+            let both = ra.intersect(*rb);
+            assert!(
+                !(both.width() > 0.5 && both.height() > 0.5),
+                "{a:?} at {ra:?} overlaps {b:?} at {rb:?}"
+            );
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
 }
