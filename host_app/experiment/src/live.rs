@@ -522,7 +522,7 @@ pub fn node_health(
         _ => None,
     };
     if let Some(why) = stopped_by {
-        faults.push(format!("sent to its safe state by {why}"));
+        faults.push(format!("stopped by {why}"));
         worse(Health::Warning);
     }
     (faults, health)
@@ -1512,10 +1512,7 @@ mod tests {
             s.nodes[2].faults
         );
         assert_eq!(s.nodes[0].health, Health::Warning);
-        assert_eq!(
-            s.nodes[0].faults,
-            vec!["sent to its safe state by a fault".to_owned()]
-        );
+        assert_eq!(s.nodes[0].faults, vec!["stopped by a fault".to_owned()]);
     }
 
     #[test]

@@ -13,7 +13,7 @@ use crate::history::History;
 use crate::node_panel::NodePanel;
 use crate::plots::TimePlots;
 use crate::posture::{theta_plane_ui, top_view_ui};
-use crate::settings::{Settings, TrajectoryKind};
+use crate::settings::{Settings, TrajectoryForm, TrajectoryKind};
 use crate::sim_panel::SimForm;
 use crate::status::{Pending, RunStatus, RunWord};
 use pamrig_experiment::live::{
@@ -70,7 +70,8 @@ pub struct PamrigApp {
     start_pending: bool,
     ui_time_ms: f64,
     control_message: Option<String>,
-    /// The trajectory form checked this frame: the trajectory or why it is refused.
+    /// The trajectory form as last checked, and the trajectory or why it is refused.
+    form_checked: TrajectoryForm,
     form: Result<Trajectory, String>,
     /// What the status line says this frame.
     status: RunStatus,
@@ -102,6 +103,7 @@ impl PamrigApp {
         let form = settings.trajectory.trajectory(live.workspace());
         let status = RunStatus::of(&snapshot, &settings, &form);
         Self {
+            form_checked: settings.trajectory.clone(),
             form,
             status,
             start_pending: options.start_at_once,
@@ -159,9 +161,13 @@ impl PamrigApp {
         self.check_form();
     }
 
-    /// Checks the trajectory form and the status that follows from it.
+    /// Checks the trajectory form (again if it changed: the workspace's
+    /// check samples the whole trajectory) and the status that follows.
     fn check_form(&mut self) {
-        self.form = self.settings.trajectory.trajectory(self.live.workspace());
+        if self.settings.trajectory != self.form_checked {
+            self.form_checked = self.settings.trajectory.clone();
+            self.form = self.settings.trajectory.trajectory(self.live.workspace());
+        }
         self.status = RunStatus::of(&self.snapshot, &self.settings, &self.form);
     }
 

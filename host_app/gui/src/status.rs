@@ -16,7 +16,7 @@ pub enum RunWord {
     Running,
     /// A run ended on Stop (valves held closed) or by a node reset.
     Stopped,
-    /// Every node was sent to its safe state by the E-STOP.
+    /// Every node was stopped by the E-STOP.
     EStopped,
     /// Every node was sent to its safe state after a supervision fault.
     Faulted,

@@ -342,12 +342,7 @@ fn silenced_node() -> Rig<'static> {
             rig.node_label(id)
         );
     }
-    assert_eq!(
-        rig.ui
-            .query_all_by_label("sent to its safe state by a fault")
-            .count(),
-        2
-    );
+    assert_eq!(rig.ui.query_all_by_label("stopped by a fault").count(), 2);
     assert_eq!(rig.ui.state().snapshot().state, SessionState::Faulted);
     rig
 }
@@ -778,9 +773,7 @@ fn after_an_estop_every_node_is_amber_with_the_reason() {
         );
     }
     assert_eq!(
-        rig.ui
-            .query_all_by_label("sent to its safe state by the E-STOP")
-            .count(),
+        rig.ui.query_all_by_label("stopped by the E-STOP").count(),
         3
     );
 }
