@@ -7,6 +7,11 @@
 //! shared [`Snapshot`], whose lock is held only to swap it. Nothing in a
 //! step waits for the GUI.
 //!
+//! The snapshot tells the run as it is: the run clock stops when the
+//! controller does (Stop, E-STOP, a fault), each node's sample and setpoint
+//! carry their age, and once the nodes were sent to their safe state a
+//! Start is refused until a [`Command::Acknowledge`].
+//!
 //! SDO transfers the GUI asks for ([`Command::Sdo`]) run in the loop too,
 //! between cycles and without waiting: one transfer at a time per node, at
 //! most [`SDO_EXCHANGES_PER_CYCLE`] request frames per cycle in all, each
