@@ -664,17 +664,24 @@ fn node_settings_snapshot() {
 #[test]
 fn the_run_clock_stops_on_stop_estop_and_fault() {
     let mut rig = Rig::new();
+    assert!(
+        rig.status_line().starts_with("state: IDLE run_s=- "),
+        "{}",
+        rig.status_line()
+    );
     rig.click("Start");
     rig.run_s(2.0);
     let running = rig.clock_s();
     assert!((1.9..=2.1).contains(&running), "{running}");
-    for (stop, state) in [
-        ("Stop", SessionState::Holding),
-        ("E-STOP", SessionState::EStopped),
+    for (stop, state, word) in [
+        ("Stop", SessionState::Holding, "STOPPED"),
+        ("E-STOP", SessionState::EStopped, "E-STOPPED"),
     ] {
         rig.click(stop);
         rig.run_s(0.1);
         assert_eq!(rig.ui.state().snapshot().state, state);
+        let line = rig.status_line();
+        assert!(line.starts_with(&format!("state: {word} ")), "{line}");
         let stopped = rig.clock_s();
         rig.run_s(3.0);
         assert_eq!(rig.clock_s(), stopped, "after {stop}");
