@@ -124,9 +124,8 @@ fn sine_15_s_the_estimator_learns_on_every_plant() {
         below(&format!("{name} DIARC e_F"), d.e_f_deg, [0.1133, 0.2215]);
         below(&format!("{name} DIARC e_M"), d.e_m_deg, [0.22, 0.28]);
         // c_u of the duty command (64-fold oversampled transducers), measured up to
-        // (0.18, 0.16, 0.11): ṗ_dc by the chain rule carries the posture filter's θ̈ into the
+        // (0.177, 0.172, 0.106): ṗ_dc by the chain rule carries the posture filter's θ̈ into the
         // duty (with the filtered ṗ_dc it was up to (0.15, 0.13, 0.09)).
-        eprintln!("{name} c_u {:?}", d.c_u);
         assert!(
             d.c_u[0] <= 0.21 && d.c_u[1] <= 0.21 && d.c_u[2] <= 0.13,
             "{name} c_u {:?}",
@@ -338,15 +337,15 @@ fn the_varying_sine_is_followed() {
 }
 
 /// 5 s period with MHE4-size valves, 30 s, the plant's `[nominal]`: the paper's e_F ≤ (0.2261,
-/// 0.2897) is met (measured (0.174, 0.195)°), and c_u of the duty command is at the paper's 0.1
-/// (0.1004, 0.085, 0.061), held at 0.11. After calibration e_F is (0.303, 0.290)°, above the
+/// 0.2897) is met (measured (0.157, 0.221)°), and c_u of the duty command is near the paper's
+/// 0.1 (0.121, 0.102, 0.080 with ṗ_dc by the chain rule; 0.100, 0.085, 0.061 with the filtered
+/// one), held at 0.14. After calibration e_F is (0.303, 0.290)°, above the
 /// paper's figure (docs/experiments.md).
 #[test]
 fn a_5_s_sine_with_larger_valves() {
     let s = spec(ControllerKind::Diarc, paper_sine(5.0), plant("mhe4"), 30.0);
     let r = run(&s);
     below("MHE4 e_F", r.indexes.e_f_deg, [0.2261, 0.2897]);
-    eprintln!("MHE4 c_u {:?} e_F {:?}", r.indexes.c_u, r.indexes.e_f_deg);
     assert!(
         r.indexes.c_u.iter().all(|c| *c <= 0.14),
         "MHE4 c_u {:?}",
