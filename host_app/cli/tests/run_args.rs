@@ -125,3 +125,37 @@ fn a_cause_is_printed_once() {
         "{stderr}"
     );
 }
+
+#[test]
+fn a_supply_too_low_for_the_postures_is_warned_of_and_the_pressures_are_the_experiments() {
+    let json = |args: &[&str]| -> serde_json::Value {
+        let out = Command::new(env!("CARGO_BIN_EXE_pamrig"))
+            .args(["run", "--json", "--duration-s", "2", "--settle-max-s", "3"])
+            .args(args)
+            .output()
+            .unwrap();
+        serde_json::from_slice(&out.stdout).unwrap()
+    };
+    let low = json(&["--supply-mpa", "0.1"]);
+    let warnings = low["warnings"].as_array().unwrap();
+    assert_eq!(warnings.len(), 1, "{low}");
+    assert!(
+        warnings[0]
+            .as_str()
+            .unwrap()
+            .starts_with("the supply of 100 kPa cannot hold this reference"),
+        "{warnings:?}"
+    );
+    let normal = json(&[]);
+    assert_eq!(
+        normal["warnings"].as_array().map(Vec::len),
+        Some(0),
+        "{normal}"
+    );
+    // The boot pressure (200 kPa in the plant file) is not the experiment's.
+    let (all, run) = (
+        normal["max_pressure_pa"].as_f64().unwrap(),
+        normal["max_pressure_trajectory_pa"].as_f64().unwrap(),
+    );
+    assert!(run > 0.0 && run <= all, "{run} {all}");
+}

@@ -105,6 +105,27 @@ pub struct Workspace {
     source: String,
 }
 
+/// A reference the supply cannot hold.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error(
+    "the supply of {:.0} kPa cannot hold this reference: muscle {muscle} needs {:.0} kPa to hold \
+     its postures where the allocation may give {:.0} kPa (the supply less \
+     allocation.supply_margin_pa); expect large errors",
+    supply_pa * 1e-3,
+    need_pa * 1e-3,
+    limit_pa * 1e-3
+)]
+pub struct SupplyShortfall {
+    /// Muscle 1–3.
+    pub muscle: usize,
+    /// The static pressure it needs, Pa gauge.
+    pub need_pa: f64,
+    /// What the allocation may give, Pa gauge.
+    pub limit_pa: f64,
+    /// The supply, Pa gauge.
+    pub supply_pa: f64,
+}
+
 /// The worst sample of a reference: the largest share of the valve's rate it asks for.
 struct Worst {
     ratio: f64,
@@ -185,6 +206,41 @@ impl Workspace {
             }
         }
         Ok(())
+    }
+
+    /// Where holding the reference's postures asks more of a muscle than
+    /// the allocation may give (the supply less its margin): the posture
+    /// then cannot be held, and the run tracks badly. `None` if every
+    /// posture fits.
+    pub fn supply_shortfall(&self, trajectory: &Trajectory) -> Option<SupplyShortfall> {
+        let (t0, t1) = span_s(trajectory);
+        let n = ((t1 - t0) / (100.0 * SAMPLE_S)).ceil().clamp(1.0, 2.0e4) as usize;
+        let p_max = (self.air.supply_pa_gauge - self.allocation.supply_margin_pa).max(0.0);
+        let mut worst: Option<SupplyShortfall> = None;
+        for k in 0..=n {
+            let theta = trajectory.at(t0 + (t1 - t0) * k as f64 / n as f64).theta;
+            let terms = self.model.terms(
+                &theta,
+                &Vector2::zeros(),
+                &Vector3::repeat(self.allocation.null_space_pa),
+            );
+            let p = allocate(
+                &terms.f_t,
+                &(terms.g - terms.g_t),
+                self.allocation.null_space_pa,
+            );
+            for i in 0..3 {
+                if p[i] > p_max && worst.as_ref().is_none_or(|w| p[i] > w.need_pa) {
+                    worst = Some(SupplyShortfall {
+                        muscle: i + 1,
+                        need_pa: p[i],
+                        limit_pa: p_max,
+                        supply_pa: self.air.supply_pa_gauge,
+                    });
+                }
+            }
+        }
+        worst
     }
 
     /// The muscles' static pressures holding posture `theta`, Pa gauge:
@@ -369,6 +425,31 @@ mod tests {
             phase_rad: [0.0; 2],
             start_ramp_s: crate::trajectory::DEFAULT_START_RAMP_S,
         }
+    }
+
+    #[test]
+    fn a_supply_below_the_postures_needs_is_named() {
+        let plant = PlantFile::ideal_plant().unwrap();
+        let config = crate::config::ControllerConfig::paper().unwrap();
+        let ws = |supply_pa: f64| {
+            let mut params = plant.nominal.clone();
+            params.air.supply_pa_gauge = supply_pa;
+            Workspace::new(
+                NominalModel::new(&params),
+                &params,
+                &config.allocation,
+                "plant",
+            )
+        };
+        assert_eq!(ws(5e5).supply_shortfall(&Trajectory::paper_sine()), None);
+        let short = ws(1e5).supply_shortfall(&Trajectory::paper_sine()).unwrap();
+        assert!(short.need_pa > short.limit_pa, "{short:?}");
+        assert!(
+            short
+                .to_string()
+                .starts_with("the supply of 100 kPa cannot hold"),
+            "{short}"
+        );
     }
 
     #[test]

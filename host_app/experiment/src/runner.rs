@@ -117,6 +117,11 @@ pub struct RunResult {
     pub indexes: Indexes,
     /// Highest chamber pressure of the truth plant seen at any SYNC, Pa gauge.
     pub max_pressure_pa: f64,
+    /// The same over the trajectory only (the boot and the hold left out), Pa gauge.
+    pub max_pressure_trajectory_pa: f64,
+    /// What the checks before the run found doubtful but not refused
+    /// (a supply too low for the reference's postures), in words.
+    pub warnings: Vec<String>,
     /// Samples that did not arrive in their cycle.
     pub missed_samples: u64,
     /// What went wrong, in words (EMCY, lost nodes, supervision, foreign
@@ -239,7 +244,13 @@ pub fn run_until(
     let RigLink { link, sim } = rig;
     spec.trajectory.validate().map_err(RunError::Trajectory)?;
     spec.settle.validate().map_err(RunError::Settle)?;
-    spec.workspace().check(&spec.trajectory)?;
+    let workspace = spec.workspace();
+    workspace.check(&spec.trajectory)?;
+    let warnings: Vec<String> = workspace
+        .supply_shortfall(&spec.trajectory)
+        .map(|s| s.to_string())
+        .into_iter()
+        .collect();
     let wall = std::time::Instant::now();
     let mut session = Session::new(
         link,
@@ -277,6 +288,7 @@ pub fn run_until(
     let log = record.map(|handle| Log { handle, clock });
     let t0 = session.time_s();
     let mut max_pressure_pa: f64 = 0.0;
+    let mut max_pressure_trajectory_pa: f64 = 0.0;
     let mut trace = Vec::new();
     let mut aborted = None;
     let mut stopped_on_request = false;
@@ -301,6 +313,7 @@ pub fn run_until(
         if let Some(sim) = &sim {
             sim.apply_bus_faults(session.time_s());
         }
+        let settling = stepper.settling();
         let step = stepper.step(&mut session, log.as_ref())?;
         if step.cycle.state != SessionState::Running {
             aborted = Some(format!(
@@ -327,7 +340,7 @@ pub fn run_until(
             });
         }
         // The truth plant's pressure where there is one, else the measured.
-        max_pressure_pa = match &sim {
+        let highest = match &sim {
             Some(sim) => sim.with(|rig| {
                 let plant = rig.plant();
                 let atm = plant.air().atmosphere_pa;
@@ -335,10 +348,14 @@ pub fn run_until(
                     .state()
                     .pressure_pa
                     .iter()
-                    .fold(max_pressure_pa, |m, p| m.max(p - atm))
+                    .fold(f64::NEG_INFINITY, |m, p| m.max(p - atm))
             }),
-            None => p.iter().fold(max_pressure_pa, |m, p| m.max(*p)),
+            None => p.iter().fold(f64::NEG_INFINITY, |m, p| m.max(*p)),
         };
+        max_pressure_pa = max_pressure_pa.max(highest);
+        if !settling {
+            max_pressure_trajectory_pa = max_pressure_trajectory_pa.max(highest);
+        }
         if step.k % 500 == 0 {
             progress(stepper.progress());
         }
@@ -363,6 +380,8 @@ pub fn run_until(
         controller: spec.controller,
         indexes: stepper.indexes(),
         max_pressure_pa,
+        max_pressure_trajectory_pa,
+        warnings,
         missed_samples: stats.missed_samples,
         faults: session.faults().to_vec(),
         foreign_frames: stats.foreign_frames,
@@ -495,6 +514,8 @@ impl RunResult {
             "e_m_after_start_deg": i.e_m_after_start_deg, "e_f_deg": i.e_f_deg,
             "l2_u": i.l2_u, "l2_du": i.l2_du, "c_u": i.c_u,
             "max_pressure_pa": self.max_pressure_pa,
+            "max_pressure_trajectory_pa": self.max_pressure_trajectory_pa,
+            "warnings": self.warnings,
             "missed_samples": self.missed_samples,
             "faults": self.faults,
             "foreign_frames": self.foreign_frames,
@@ -543,12 +564,17 @@ impl RunResult {
                 " (not settled: the trajectory started at the longest hold)"
             }
         );
+        for w in &self.warnings {
+            s += &format!("warning: {w}\n");
+        }
         s += &self.indexes.table();
         if let Some(t) = &self.sync_timing {
             s += &format!("{}\n", t.summary());
         }
         s += &format!(
-            "max pressure {:.1} kPa, {} missed samples, {} foreign frames\n",
+            "max pressure {:.1} kPa over the trajectory ({:.1} kPa with the boot and the hold), \
+             {} missed samples, {} foreign frames\n",
+            self.max_pressure_trajectory_pa * 1e-3,
             self.max_pressure_pa * 1e-3,
             self.missed_samples,
             self.foreign_frames

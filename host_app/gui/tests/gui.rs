@@ -889,6 +889,7 @@ fn an_amplitude_beyond_the_workspace_is_refused_in_the_words_of_the_cli() {
         amplitude_rad: [30f64.to_radians(), 5f64.to_radians()],
         period_s: 15.0,
         phase_rad: [0.0, 0.0],
+        start_ramp_s: pamrig_experiment::view::DEFAULT_START_RAMP_S,
     };
     let why = workspace.check(&sine).unwrap_err().to_string();
     assert!(why.contains("30.00°"), "{why}");
