@@ -279,7 +279,7 @@ impl NominalFile {
         let co = &self.corrections;
         let mu = &self.model.muscle;
         let reach = reachable_contractions_m(&self.model);
-        for i in 0..3 {
+        for (i, &(lo, hi)) in reach.iter().enumerate() {
             c.range(
                 &format!("corrections.force_gain[{i}]"),
                 co.force_gain[i],
@@ -297,7 +297,6 @@ impl NominalFile {
             // postures within the tilt limit give (a fit need not hold out to
             // the muscle's full stroke, which the joint's stop never lets it
             // reach).
-            let (lo, hi) = reach[i];
             for step in 0..=20 {
                 let x = lo + (hi - lo) * f64::from(step) / 20.0;
                 let a = co.force_gain[i] * poly(&mu.area_m2, x) + poly(&co.area_m2[i], x);

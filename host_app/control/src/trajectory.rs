@@ -206,7 +206,8 @@ fn sine(amplitude: f64, omega: f64, phase: f64, t_s: f64) -> [f64; 4] {
 /// The reference `raw` gives, started from rest over `ramp_s`: θ₀ + e(t)·(θ(t) − θ₀)
 /// with θ₀ = θ(0) and e(t) = s(t / ramp_s), derivatives by Leibniz's rule.
 fn started(raw: impl Fn(f64) -> Reference, ramp_s: f64, t_s: f64) -> Reference {
-    if !(ramp_s > 0.0) || t_s >= ramp_s {
+    // A NaN ramp (refused by `validate`) counts as none.
+    if ramp_s.is_nan() || ramp_s <= 0.0 || t_s >= ramp_s {
         return raw(t_s);
     }
     let origin = raw(0.0).theta;
@@ -600,8 +601,8 @@ mod tests {
             let b = bounds(&tr);
             let eps = 1e-7;
             let rest = levels(&tr.at(-eps));
-            for k in 1..4 {
-                assert_eq!(rest[k], Vector2::zeros(), "{tr:?}: at rest before t = 0");
+            for level in &rest[1..] {
+                assert_eq!(*level, Vector2::zeros(), "{tr:?}: at rest before t = 0");
             }
             for edge in [0.0, ramp] {
                 let (before, after) = (levels(&tr.at(edge - eps)), levels(&tr.at(edge + eps)));
