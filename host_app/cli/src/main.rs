@@ -51,6 +51,7 @@ mod pamrig_campaign_args;
 mod pamrig_gui_args;
 mod replay;
 mod report_args;
+mod rt_args;
 mod run_args;
 mod signals;
 mod trajectory_args;

@@ -7,6 +7,7 @@ use anyhow::Context as _;
 use pamrig_control::config::ControllerConfig;
 use pamrig_experiment::calibrate::{CalibrateError, CalibrationSpec, calibrate_on};
 use pamrig_session::{BuiltinRig, CanLink, Link, Pacing};
+use pamrig_timing::pacing::Pacer;
 use pamrig_sim::PlantFile;
 
 /// `pamrig calibrate` options.
@@ -20,10 +21,15 @@ pub(crate) struct CalibrateArgs {
     /// Calibrate the nodes on this SocketCAN interface instead of the built-in rig.
     #[arg(long, value_name = "IFACE")]
     can: Option<String>,
-    /// With --can: SYNC on the wall clock (a real rig) instead of in lockstep
-    /// with a simulated rig on the interface.
-    #[arg(long, requires = "can")]
+    /// SYNC on the wall clock instead of in lockstep: with --can for a real
+    /// rig (else a simulated rig on the interface keeps step); on the
+    /// built-in rig the simulated rig then runs one period per SYNC of the
+    /// wall clock.
+    #[arg(long)]
     realtime: bool,
+    /// Real-time scheduling of the control thread (each needs --realtime).
+    #[command(flatten)]
+    rt: crate::rt_args::RtArgs,
     /// Where to write the nominal-model file.
     #[arg(long, value_name = "FILE.toml")]
     out: PathBuf,
@@ -47,19 +53,31 @@ pub(crate) fn run(args: CalibrateArgs, mut out: impl Write) -> anyhow::Result<()
         Some(path) => ControllerConfig::load(path)?,
         None => ControllerConfig::paper()?,
     };
+    args.rt.refuse_unless(args.realtime, "--realtime")?;
     let spec = CalibrationSpec::new(plant.nominal.clone(), config);
     let plant_name = args
         .plant
         .as_ref()
         .map_or_else(|| "realistic".to_owned(), |p| p.display().to_string());
     let (link, rig): (Box<dyn Link>, String) = match &args.can {
-        None => (
-            Box::new(BuiltinRig::new(&plant, spec.sync_period_s)),
-            format!(
-                "built-in simulated rig, plant {plant_name}, seed {}",
-                plant.seed
-            ),
-        ),
+        None => {
+            let rig = BuiltinRig::new(&plant, spec.sync_period_s);
+            let rig = if args.realtime {
+                rig.paced(Pacer::new(
+                    std::time::Duration::from_secs_f64(spec.sync_period_s),
+                    args.rt.spin(),
+                ))
+            } else {
+                rig
+            };
+            (
+                Box::new(rig),
+                format!(
+                    "built-in simulated rig, plant {plant_name}, seed {}",
+                    plant.seed
+                ),
+            )
+        }
         Some(iface) => {
             let pacing = if args.realtime {
                 Pacing::Realtime
@@ -69,7 +87,8 @@ pub(crate) fn run(args: CalibrateArgs, mut out: impl Write) -> anyhow::Result<()
                 }
             };
             let link = CanLink::open(iface, spec.sync_period_s, pacing)
-                .with_context(|| format!("--can {iface}"))?;
+                .with_context(|| format!("--can {iface}"))?
+                .with_spin(args.rt.spin());
             (Box::new(link), format!("nodes on {iface}"))
         }
     };
@@ -85,6 +104,8 @@ pub(crate) fn run(args: CalibrateArgs, mut out: impl Write) -> anyhow::Result<()
             dir.display()
         );
     }
+    // The calibration runs on this thread: it is the control thread.
+    args.rt.options().apply()?;
     let signals = crate::signals::StopSignals::install()?;
     let bar = indicatif::ProgressBar::new(1000);
     bar.set_style(

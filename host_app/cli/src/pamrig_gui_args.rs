@@ -7,7 +7,8 @@ use anyhow::Context as _;
 use pamrig_control::config::ControllerConfig;
 use pamrig_control::nominal_file::NominalFile;
 use pamrig_experiment::live::{LiveOptions, Source};
-use pamrig_gui::{AppOptions, ScreenshotPlan};
+use pamrig_experiment::view::RtApplied;
+use pamrig_gui::{AppOptions, ControlOptions, ScreenshotPlan};
 use pamrig_sim::PlantFile;
 
 /// `pamrig gui` options.
@@ -36,6 +37,9 @@ pub(crate) struct GuiArgs {
     /// When to take the screenshot, s after the window opens.
     #[arg(long, value_name = "N", default_value_t = 5.0, requires = "screenshot")]
     screenshot_after_s: f64,
+    /// Real-time scheduling of the control thread (the window keeps the normal one).
+    #[command(flatten)]
+    rt: crate::rt_args::RtArgs,
 }
 
 pub(crate) fn run(args: GuiArgs) -> anyhow::Result<()> {
@@ -86,7 +90,17 @@ pub(crate) fn run(args: GuiArgs) -> anyhow::Result<()> {
         nominal,
         config,
     };
-    pamrig_gui::run(&live, options)?;
+    let control = ControlOptions {
+        rt: args.rt.options(),
+        spin: args.rt.spin(),
+    };
+    let report = pamrig_gui::run(&live, options, control)?;
+    // What the control loop kept and the window cost, for whoever reads the terminal.
+    eprintln!("control thread: {}", rt_in_words(&report.rt));
+    if let Some(t) = &report.sync_timing {
+        eprintln!("control loop: {}", t.summary());
+    }
+    eprintln!("window: {}", report.frames.summary());
     if signals.raised() {
         return Err(crate::signals::StoppedOnRequest(
             "window closed on request: every node sent NMT Stop, the recording (if any) closed"
@@ -105,4 +119,19 @@ pub(crate) fn run(args: GuiArgs) -> anyhow::Result<()> {
         }
     }
     Ok(())
+}
+
+/// The control thread's scheduling, in words.
+fn rt_in_words(rt: &RtApplied) -> String {
+    let mut words = vec![match rt.priority {
+        Some(p) => format!("SCHED_FIFO {p}"),
+        None => "normal scheduling".to_owned(),
+    }];
+    if rt.memory_locked {
+        words.push("memory locked".to_owned());
+    }
+    if let Some(cpu) = rt.cpu {
+        words.push(format!("pinned to CPU {cpu}"));
+    }
+    words.join(", ")
 }

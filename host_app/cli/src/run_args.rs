@@ -5,7 +5,7 @@ use std::io::Write;
 
 use anyhow::Context as _;
 
-use crate::{signals, trajectory_args};
+use crate::{rt_args, signals, trajectory_args};
 
 /// `pamrig run` options.
 #[derive(clap::Args, Debug)]
@@ -23,19 +23,9 @@ pub(crate) struct RunArgs {
     /// rig the simulated rig then runs one period per SYNC of the wall clock.
     #[arg(long)]
     realtime: bool,
-    /// With --realtime: busy-wait the last US microseconds before each
-    /// SYNC instead of sleeping through them (costs a core; 0: off).
-    #[arg(long, default_value_t = 0, value_name = "US", requires = "realtime")]
-    spin_us: u64,
-    /// With --realtime: run the control thread under SCHED_FIFO at this
-    /// priority (1-99) with the process's memory locked (needs CAP_SYS_NICE
-    /// and CAP_IPC_LOCK, or rtprio and memlock limits).
-    #[arg(long, value_name = "N", requires = "realtime",
-          value_parser = clap::value_parser!(u8).range(1..=99))]
-    rt_priority: Option<u8>,
-    /// With --realtime: pin the control thread to this CPU.
-    #[arg(long, value_name = "K", requires = "realtime")]
-    cpu: Option<usize>,
+    /// Real-time scheduling of the control thread (each needs --realtime).
+    #[command(flatten)]
+    rt: rt_args::RtArgs,
     /// SYNC period, ms (the rig on the other side of --can must use the same).
     #[arg(
         long,
@@ -93,7 +83,6 @@ pub(crate) fn run(args: RunArgs, mut out: impl Write) -> anyhow::Result<()> {
     use pamrig_experiment::runner::{RigChoice, RunSpec, metadata, run_until};
     use pamrig_record::{RecordMode, RecordOptions, Recorder};
     use pamrig_sim::PlantFile;
-    use pamrig_timing::rt::RtOptions;
 
     let plant = match &args.plant {
         Some(path) => PlantFile::load(path)?,
@@ -122,6 +111,7 @@ pub(crate) fn run(args: RunArgs, mut out: impl Write) -> anyhow::Result<()> {
             args.sync_period_ms
         );
     }
+    args.rt.refuse_unless(args.realtime, "--realtime")?;
     let duration_s = args.trajectory.duration_s()?;
     let mut spec = RunSpec {
         controller,
@@ -186,7 +176,7 @@ pub(crate) fn run(args: RunArgs, mut out: impl Write) -> anyhow::Result<()> {
         ),
         None => None,
     };
-    let spin = std::time::Duration::from_micros(args.spin_us);
+    let spin = args.rt.spin();
     let rig = match &args.can {
         None => RigChoice::Builtin {
             realtime: args.realtime,
@@ -201,12 +191,7 @@ pub(crate) fn run(args: RunArgs, mut out: impl Write) -> anyhow::Result<()> {
     let link = rig.open(&spec)?;
     // The recorder's writer thread is running already and keeps the normal
     // scheduling; the settings apply to this thread, which runs the loop.
-    let rt = match (RtOptions {
-        priority: args.rt_priority,
-        cpu: args.cpu,
-    })
-    .apply()
-    {
+    let rt = match args.rt.options().apply() {
         Ok(rt) => rt,
         Err(e) => {
             // Nothing ran: a log file this run created holds nothing.

@@ -43,6 +43,7 @@ use pamrig_record::fault_log::CountedFault;
 use pamrig_record::{LogClock, Recorder};
 use pamrig_session::sdo_client::{Progress, RESPONSE_TIMEOUT, SdoError, Transfer};
 use pamrig_timing::pacing::{Pacer, SyncTimingReport};
+use pamrig_timing::rt::{RtApplied, RtError, RtOptions};
 
 use crate::stepper::{Log, Nominal, Settle, Stepper};
 use pamrig_session::{
@@ -496,15 +497,23 @@ impl LiveLoop {
     /// waited for by the first steps. An interface that cannot be opened is
     /// an error here, with the reason.
     pub fn open(options: &LiveOptions) -> Result<(LiveLoop, LiveHandle), SessionError> {
+        Self::open_spinning(options, Duration::ZERO)
+    }
+
+    /// [`LiveLoop::open`], the pacer busy-waiting the last `spin` before
+    /// each SYNC instead of sleeping through it (`Duration::ZERO`: off).
+    pub fn open_spinning(
+        options: &LiveOptions,
+        spin: Duration,
+    ) -> Result<(LiveLoop, LiveHandle), SessionError> {
         let rig: RigLink = match &options.source {
             // The GUI's rig runs in real time, paced like an interface.
             Source::Builtin => BuiltinRig::new(&options.plant, SYNC_PERIOD_S)
-                .paced(Pacer::new(
-                    Duration::from_secs_f64(SYNC_PERIOD_S),
-                    Duration::ZERO,
-                ))
+                .paced(Pacer::new(Duration::from_secs_f64(SYNC_PERIOD_S), spin))
                 .into(),
-            Source::Can(iface) => CanLink::open(iface, SYNC_PERIOD_S, Pacing::Realtime)?.into(),
+            Source::Can(iface) => CanLink::open(iface, SYNC_PERIOD_S, Pacing::Realtime)?
+                .with_spin(spin)
+                .into(),
         };
         Ok(Self::on_link(rig, options))
     }
@@ -1181,14 +1190,52 @@ impl Drop for LiveThread {
 /// step (the GUI asks for a repaint there). A link error is shown in the
 /// snapshot and the loop tries again 0.1 s later.
 pub fn spawn(
-    mut live: LiveLoop,
+    live: LiveLoop,
     handle: &LiveHandle,
     on_cycle: impl Fn() + Send + 'static,
 ) -> std::io::Result<LiveThread> {
+    match spawn_rt(live, handle, RtOptions::default(), on_cycle) {
+        Ok((thread, _)) => Ok(thread),
+        Err(SpawnError::Thread(e)) => Err(e),
+        // Nothing asked cannot be refused.
+        Err(SpawnError::Realtime(e)) => Err(std::io::Error::other(e)),
+    }
+}
+
+/// Why [`spawn_rt`] started no loop.
+#[derive(Debug, thiserror::Error)]
+pub enum SpawnError {
+    /// The thread could not be started.
+    #[error("starting the control thread: {0}")]
+    Thread(#[from] std::io::Error),
+    /// The control thread's real-time settings were refused (the loop
+    /// never ran a cycle).
+    #[error(transparent)]
+    Realtime(#[from] RtError),
+}
+
+/// [`spawn`], the control thread (only it: not the caller, not the
+/// recorder's writer) first put under `rt`. A refusal ends the thread
+/// before its first cycle and is returned here, in the words of
+/// [`RtError`]; otherwise what was applied.
+pub fn spawn_rt(
+    mut live: LiveLoop,
+    handle: &LiveHandle,
+    rt: RtOptions,
+    on_cycle: impl Fn() + Send + 'static,
+) -> Result<(LiveThread, RtApplied), SpawnError> {
     let stop = handle.commands.clone();
+    let (applied_tx, applied_rx) = mpsc::sync_channel(1);
     let join = std::thread::Builder::new()
         .name("pamrig-control".to_owned())
         .spawn(move || {
+            let applied = rt.apply();
+            let refused = applied.is_err();
+            // The caller waits for this answer; it is gone only if the caller is.
+            let _ = applied_tx.send(applied);
+            if refused {
+                return;
+            }
             let mut n = 0u64;
             while !live.is_shut_down() {
                 if let Err(e) = live.step() {
@@ -1203,10 +1250,17 @@ pub fn spawn(
             }
             on_cycle();
         })?;
-    Ok(LiveThread {
+    let thread = LiveThread {
         join: Some(join),
         stop,
-    })
+    };
+    match applied_rx.recv() {
+        Ok(Ok(applied)) => Ok((thread, applied)),
+        Ok(Err(e)) => Err(e.into()),
+        Err(_) => Err(SpawnError::Thread(std::io::Error::other(
+            "the control thread ended before it started",
+        ))),
+    }
 }
 
 #[cfg(test)]

@@ -18,3 +18,4 @@ pub use pamrig_sim::faults::FaultOverrides;
 pub use pamrig_sim::kinematics::rotation_and_partials;
 pub use pamrig_sim::params::Geometry;
 pub use pamrig_timing::pacing::SyncTimingReport;
+pub use pamrig_timing::rt::{RtApplied, RtError, RtOptions};

@@ -131,6 +131,12 @@ impl PamrigApp {
         &self.history
     }
 
+    /// The app, its plots starting from `history`.
+    pub fn with_history(mut self, history: History) -> Self {
+        self.history = history;
+        self
+    }
+
     fn refresh(&mut self) {
         self.rows.clear();
         self.live.drain_rows(&mut self.rows);
@@ -485,8 +491,8 @@ impl PamrigApp {
                 self.plots.set_paused(paused, now);
             }
             ui.label("window");
-            for w in [5.0, 10.0, 20.0, 60.0] {
-                ui.selectable_value(&mut self.settings.window_s, w, format!("{w:.0} s"));
+            for (w, label) in crate::settings::PLOT_WINDOWS {
+                ui.selectable_value(&mut self.settings.window_s, w, label);
             }
             if ui.button("Clear").clicked() {
                 self.history.clear();
@@ -653,8 +659,6 @@ impl eframe::App for PamrigApp {
         });
         self.nodes.ui(&ctx, &self.live);
         self.take_screenshot_if_due(&ctx);
-        // The loop publishes at 50 Hz and rows at 500 Hz: draw at the display's rate.
-        ctx.request_repaint();
         let ms = began.elapsed().as_secs_f64() * 1e3;
         self.ui_time_ms += (ms - self.ui_time_ms) * 0.05;
     }

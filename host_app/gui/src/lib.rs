@@ -6,6 +6,7 @@
 //! transfers are commands too, whose outcomes it drains each frame.
 
 pub mod app;
+pub mod frame_budget;
 pub mod gains;
 pub mod history;
 pub mod metrics;
@@ -18,4 +19,4 @@ pub mod sim_panel;
 mod window;
 
 pub use app::{AppOptions, PamrigApp, ScreenshotPlan};
-pub use window::{GuiError, run};
+pub use window::{ControlOptions, GuiError, WindowReport, run, run_over};

@@ -5,8 +5,7 @@ use std::ops::RangeInclusive;
 use egui::{Color32, Id, Rangef};
 use egui_plot::{AxisHints, GridInput, GridMark, Legend, Line, Plot, PlotPoints};
 
-use crate::history::History;
-use pamrig_experiment::live::Row;
+use crate::history::{History, ch};
 use pamrig_experiment::view::BETA_NAMES;
 use pamrig_report::ticks;
 
@@ -31,27 +30,44 @@ const BETA_COLORS: [Color32; 8] = [
     Color32::from_rgb(200, 110, 160),
 ];
 
+/// What a line draws: a quantity of the history (a channel of
+/// [`crate::history::ch`] times a factor to the unit shown), or a constant.
+#[derive(Clone, Copy, Debug)]
+enum Value {
+    Channel { channel: usize, factor: f64 },
+    Constant(f64),
+}
+
 /// One line of a plot: its name, colour, dashed or not, and its value.
 struct Series {
     name: String,
     color: Color32,
     dashed: bool,
-    value: Box<dyn Fn(&Row) -> f64>,
+    value: Value,
 }
 
-fn series(name: &str, color: Color32, value: impl Fn(&Row) -> f64 + 'static) -> Series {
+fn series(name: &str, color: Color32, channel: usize, factor: f64) -> Series {
     Series {
         name: name.to_owned(),
         color,
         dashed: false,
-        value: Box::new(value),
+        value: Value::Channel { channel, factor },
     }
 }
 
-fn dashed(name: &str, color: Color32, value: impl Fn(&Row) -> f64 + 'static) -> Series {
+fn dashed(name: &str, color: Color32, channel: usize, factor: f64) -> Series {
     Series {
         dashed: true,
-        ..series(name, color, value)
+        ..series(name, color, channel, factor)
+    }
+}
+
+fn constant(name: &str, color: Color32, value: f64) -> Series {
+    Series {
+        name: name.to_owned(),
+        color,
+        dashed: true,
+        value: Value::Constant(value),
     }
 }
 
@@ -170,17 +186,17 @@ impl TimePlots {
             (_, _, Some(last)) => last.t_s,
             _ => 0.0,
         };
-        let deg = f64::to_degrees;
+        let deg = 180.0 / std::f64::consts::PI;
         let plots: Vec<(&str, &str, &str, Vec<Series>)> = vec![
             (
                 "theta",
                 "θ and θ_d, °",
                 "°",
                 vec![
-                    series("θx", AXIS_COLORS[0], move |r| deg(r.theta_rad[0])),
-                    series("θy", AXIS_COLORS[1], move |r| deg(r.theta_rad[1])),
-                    dashed("θx_d", AXIS_COLORS[0], move |r| deg(r.theta_d_rad[0])),
-                    dashed("θy_d", AXIS_COLORS[1], move |r| deg(r.theta_d_rad[1])),
+                    series("θx", AXIS_COLORS[0], ch::THETA, deg),
+                    series("θy", AXIS_COLORS[1], ch::THETA + 1, deg),
+                    dashed("θx_d", AXIS_COLORS[0], ch::THETA_D, deg),
+                    dashed("θy_d", AXIS_COLORS[1], ch::THETA_D + 1, deg),
                 ],
             ),
             (
@@ -188,8 +204,8 @@ impl TimePlots {
                 "error z1 = θ − θ_d, °",
                 "°",
                 vec![
-                    series("e x", AXIS_COLORS[0], move |r| deg(r.error_rad[0])),
-                    series("e y", AXIS_COLORS[1], move |r| deg(r.error_rad[1])),
+                    series("e x", AXIS_COLORS[0], ch::ERROR, deg),
+                    series("e y", AXIS_COLORS[1], ch::ERROR + 1, deg),
                 ],
             ),
             (
@@ -197,8 +213,8 @@ impl TimePlots {
                 "disturbance estimate d_c1 (host), N·m",
                 "N·m",
                 vec![
-                    series("d_c1 x", AXIS_COLORS[0], |r| r.dc1_n_m[0]),
-                    series("d_c1 y", AXIS_COLORS[1], |r| r.dc1_n_m[1]),
+                    series("d_c1 x", AXIS_COLORS[0], ch::DC1, 1.0),
+                    series("d_c1 y", AXIS_COLORS[1], ch::DC1 + 1, 1.0),
                 ],
             ),
             (
@@ -211,9 +227,12 @@ impl TimePlots {
                 "kPa/s",
                 (0..3)
                     .map(|i| {
-                        series(&format!("d_c2 {}", i + 1), MUSCLE_COLORS[i], move |r| {
-                            r.dc2_pa_s[i] * 1e-3
-                        })
+                        series(
+                            &format!("d_c2 {}", i + 1),
+                            MUSCLE_COLORS[i],
+                            ch::DC2 + i,
+                            1e-3,
+                        )
                     })
                     .collect(),
             ),
@@ -224,12 +243,13 @@ impl TimePlots {
                 (0..3)
                     .flat_map(|i| {
                         [
-                            series(&format!("p{}", i + 1), MUSCLE_COLORS[i], move |r| {
-                                r.p_pa[i] * 1e-3
-                            }),
-                            dashed(&format!("p_d{}", i + 1), MUSCLE_COLORS[i], move |r| {
-                                r.p_d_pa[i] * 1e-3
-                            }),
+                            series(&format!("p{}", i + 1), MUSCLE_COLORS[i], ch::P + i, 1e-3),
+                            dashed(
+                                &format!("p_d{}", i + 1),
+                                MUSCLE_COLORS[i],
+                                ch::P_D + i,
+                                1e-3,
+                            ),
                         ]
                     })
                     .collect(),
@@ -240,9 +260,12 @@ impl TimePlots {
                 "%",
                 (0..3)
                     .map(|i| {
-                        series(&format!("u{}", i + 1), MUSCLE_COLORS[i], move |r| {
-                            r.duty[i] * 100.0
-                        })
+                        series(
+                            &format!("u{}", i + 1),
+                            MUSCLE_COLORS[i],
+                            ch::DUTY + i,
+                            100.0,
+                        )
                     })
                     .collect(),
             ),
@@ -259,17 +282,13 @@ impl TimePlots {
             .collect();
         let beta_plots = BETA_GROUPS.iter().map(|g| {
             let mut lines: Vec<Series> = (g.first..g.first + 2)
-                .map(|k| {
-                    let f = g.factor;
-                    series(BETA_NAMES[k], BETA_COLORS[k], move |r| r.beta[k] * f)
-                })
+                .map(|k| series(BETA_NAMES[k], BETA_COLORS[k], ch::BETA + k, g.factor))
                 .collect();
             if let Some(b) = beta_bounds {
                 for k in g.first..g.first + 2 {
                     for v in b[k] {
-                        let value = v * g.factor;
                         // Named as the estimate, so the legend shows one entry for the three.
-                        lines.push(dashed(BETA_NAMES[k], BETA_COLORS[k], move |_| value));
+                        lines.push(constant(BETA_NAMES[k], BETA_COLORS[k], v * g.factor));
                     }
                 }
             }
@@ -288,6 +307,12 @@ impl TimePlots {
         egui::ScrollArea::vertical().show(ui, |ui| {
             for (id, title, unit, lines) in plots {
                 ui.label(egui::RichText::new(title).small().strong());
+                // A plot scrolled out of view keeps its place and axes but
+                // draws no line: nothing of it would be seen.
+                let visible = ui.is_rect_visible(egui::Rect::from_min_size(
+                    ui.cursor().min,
+                    egui::vec2(ui.available_width(), height - 18.0),
+                ));
                 let paused = self.paused;
                 let points = &mut self.points;
                 Plot::new(id)
@@ -321,8 +346,15 @@ impl TimePlots {
                             plot.set_auto_bounds([false, true]);
                             (now - window_s, now)
                         };
-                        for s in &lines {
-                            history.decimate(t0, t1, columns, &s.value, points);
+                        for s in lines.iter().filter(|_| visible) {
+                            match s.value {
+                                Value::Channel { channel, factor } => history
+                                    .decimate(t0, t1, columns, channel, factor, points),
+                                Value::Constant(v) => {
+                                    points.clear();
+                                    points.extend([[t0, v], [t1, v]]);
+                                }
+                            }
                             let mut line =
                                 Line::new(s.name.clone(), PlotPoints::new(points.clone()))
                                     .color(s.color)

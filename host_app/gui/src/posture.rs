@@ -179,13 +179,11 @@ pub fn theta_plane_ui(ui: &mut egui::Ui, history: &History, trail_s: f64, size: 
         return;
     };
     let t_end = last.t_s;
-    let rows = history.rows();
-    let start = rows.partition_point(|r| r.t_s < t_end - trail_s);
     // Every 5th row is plenty for a trail (100 Hz).
     let pick = |f: fn(&pamrig_experiment::live::Row) -> [f64; 2]| -> Vec<[f64; 2]> {
-        rows.range(start..)
-            .step_by(5)
-            .map(f)
+        history
+            .rows_since(t_end - trail_s, 5)
+            .map(|r| f(&r))
             .filter(|p| p.iter().all(|v| v.is_finite()))
             .map(|p| p.map(f64::to_degrees))
             .collect()

@@ -89,6 +89,18 @@ impl TrajectoryForm {
     }
 }
 
+/// The widths the rolling plot window offers, s, and their labels: up to
+/// the whole history ([`crate::history::HISTORY_S`]).
+pub const PLOT_WINDOWS: [(f64, &str); 7] = [
+    (5.0, "5 s"),
+    (10.0, "10 s"),
+    (20.0, "20 s"),
+    (60.0, "60 s"),
+    (120.0, "2 min"),
+    (300.0, "5 min"),
+    (600.0, "10 min"),
+];
+
 /// The persisted GUI settings.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
