@@ -7,8 +7,8 @@ use anyhow::Context as _;
 use pamrig_control::config::ControllerConfig;
 use pamrig_experiment::calibrate::{CalibrateError, CalibrationSpec, calibrate_on};
 use pamrig_session::{BuiltinRig, CanLink, Link, Pacing};
-use pamrig_timing::pacing::Pacer;
 use pamrig_sim::PlantFile;
+use pamrig_timing::pacing::Pacer;
 
 /// `pamrig calibrate` options.
 #[derive(clap::Args, Debug)]

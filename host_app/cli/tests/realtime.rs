@@ -1,7 +1,7 @@
 //! Real time on the built-in rig: SYNC paced on the wall clock, its timing
 //! measured and consistent, an injected slow cycle counted, the results the
 //! same as in lockstep, and real-time scheduling refused in words when the
-//! permission is missing.
+//! permission is missing, by `run`, `gui` and `calibrate` alike.
 //!
 //! The thresholds are loose: these runs share a machine with whatever else
 //! it does, and the statistics must agree with each other and with the wall
@@ -255,6 +255,8 @@ fn run_json_carries_the_sync_timing_in_real_time_and_nulls_in_lockstep() {
 fn real_time_options_need_realtime_and_a_priority_in_range() {
     for bad in [
         &["--rt-priority", "50"][..],
+        &["--spin-us", "50"],
+        &["--cpu", "0"],
         &["--realtime", "--rt-priority", "0"],
         &["--realtime", "--rt-priority", "100"],
         &["--realtime", "--cpu", "100000"],
@@ -264,7 +266,10 @@ fn real_time_options_need_realtime_and_a_priority_in_range() {
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(!err.contains("panicked"), "{err}");
         assert!(
-            err.contains("--rt-priority") || err.contains("--cpu") || err.contains("--realtime"),
+            err.contains("--rt-priority")
+                || err.contains("--cpu")
+                || err.contains("--spin-us")
+                || err.contains("--realtime"),
             "{bad:?}: {err}"
         );
     }
@@ -324,6 +329,109 @@ fn is_root() -> bool {
                 .map(|l| l.split_whitespace().nth(1) == Some("0"))
         })
         .unwrap_or(false)
+}
+
+/// pamrig with `args`, as root without CAP_SYS_NICE in its bounding set
+/// (the rtprio limit stays what it is, 0 by default); otherwise as this
+/// user. No display, so a window that got as far as opening fails.
+fn pamrig_without_sys_nice(args: &[&std::ffi::OsStr]) -> std::process::Output {
+    let mut cmd = if is_root() && std::path::Path::new("/usr/bin/setpriv").exists() {
+        let mut c = Command::new("/usr/bin/setpriv");
+        c.args([
+            "--bounding-set",
+            "-sys_nice",
+            "--inh-caps",
+            "-sys_nice",
+            "--",
+        ])
+        .arg(env!("CARGO_BIN_EXE_pamrig"));
+        c
+    } else {
+        pamrig()
+    };
+    cmd.args(args)
+        .env_remove("DISPLAY")
+        .env_remove("WAYLAND_DISPLAY")
+        .output()
+        .unwrap()
+}
+
+/// The refusal of SCHED_FIFO, in the words `run` uses: the permission,
+/// the limit and how to grant them.
+fn assert_refused_in_words(err: &str) {
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(
+        (err.contains("CAP_SYS_NICE") && err.contains("rtprio"))
+            || (err.contains("CAP_IPC_LOCK") && err.contains("memlock")),
+        "{err}"
+    );
+    assert!(err.contains("limits.conf"), "{err}");
+}
+
+#[test]
+fn without_the_permission_the_gui_refuses_sched_fifo_in_words_before_its_window() {
+    let out = pamrig_without_sys_nice(&["gui".as_ref(), "--rt-priority".as_ref(), "50".as_ref()]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{err}");
+    if err.contains("the window failed") {
+        // The priority was granted (an rtprio limit), then no display.
+        eprintln!("this user may use SCHED_FIFO: the refusal could not be shown here");
+        assert!(!err.contains("panicked"), "{err}");
+    } else {
+        assert_refused_in_words(&err);
+        assert!(err.contains("--rt-priority 50"), "{err}");
+    }
+}
+
+#[test]
+fn without_the_permission_calibrate_refuses_sched_fifo_in_words_and_writes_nothing() {
+    let dir = std::env::temp_dir().join(format!("pamrig-rt-cal-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let out_file = dir.join("nominal.toml");
+    let out = pamrig_without_sys_nice(&[
+        "calibrate".as_ref(),
+        "--realtime".as_ref(),
+        "--rt-priority".as_ref(),
+        "50".as_ref(),
+        "--out".as_ref(),
+        out_file.as_os_str(),
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    if out.status.success() {
+        eprintln!("this user may use SCHED_FIFO: the refusal could not be shown here");
+    } else {
+        assert_refused_in_words(&err);
+        assert!(!out_file.exists(), "{err}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn real_time_options_of_calibrate_need_realtime_and_a_priority_in_range() {
+    for bad in [
+        &["--rt-priority", "50"][..],
+        &["--spin-us", "50"],
+        &["--cpu", "0"],
+        &["--realtime", "--rt-priority", "0"],
+        &["--realtime", "--rt-priority", "100"],
+        &["--realtime", "--cpu", "100000"],
+    ] {
+        // A file in a directory that exists, so the refusal is of the option.
+        let out = pamrig()
+            .arg("calibrate")
+            .arg("--out")
+            .arg(std::env::temp_dir().join("pamrig-rt-never-written.toml"))
+            .args(bad)
+            .output()
+            .unwrap();
+        assert!(!out.status.success(), "{bad:?} was accepted");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!err.contains("panicked"), "{err}");
+        assert!(
+            err.contains("--rt-priority") || err.contains("--cpu") || err.contains("--spin-us"),
+            "{bad:?}: {err}"
+        );
+    }
 }
 
 #[test]

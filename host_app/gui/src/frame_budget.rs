@@ -102,7 +102,9 @@ impl FrameStats {
 
     /// In words: frames, median and p99 of the cost and of the interval.
     pub fn summary(&self) -> String {
-        let q = |v: &[f64], q: f64| Self::quantile(v, q).map_or("–".to_owned(), |x| format!("{x:.1}"));
+        let q = |v: &[f64], q: f64| {
+            Self::quantile(v, q).map_or("–".to_owned(), |x| format!("{x:.1}"))
+        };
         format!(
             "{} frames, CPU per frame median {} ms, p99 {} ms; between frames median {} ms, p99 {} ms",
             self.cost_ms.len(),
@@ -122,7 +124,10 @@ mod tests {
     fn a_cheap_frame_repaints_at_the_display_rate_and_a_dear_one_waits_its_share() {
         let mut b = FrameBudget::default();
         assert_eq!(b.next_delay(None), Duration::from_secs_f64(1.0 / 60.0));
-        assert_eq!(b.next_delay(Some(0.002)), Duration::from_secs_f64(1.0 / 60.0));
+        assert_eq!(
+            b.next_delay(Some(0.002)),
+            Duration::from_secs_f64(1.0 / 60.0)
+        );
         // Half a core: a 30 ms frame waits 30 ms.
         let d = b.next_delay(Some(0.030)).as_secs_f64();
         assert!((d - 0.030).abs() < 1e-9, "{d}");

@@ -578,8 +578,15 @@ mod tests {
         for (window_s, columns) in [(600.0, 1300), (300.0, 977), (60.0, 500), (20.0, 1300)] {
             let (t0, t1) = (t_last - window_s, t_last);
             h.decimate(t0, t1, columns, ch::THETA, 1.0, &mut out);
-            assert!(out.len() <= 2 * columns + 4, "{window_s} s: {} points", out.len());
-            assert!(out.windows(2).all(|w| w[0][0] <= w[1][0]), "{window_s} s: time order");
+            assert!(
+                out.len() <= 2 * columns + 4,
+                "{window_s} s: {} points",
+                out.len()
+            );
+            assert!(
+                out.windows(2).all(|w| w[0][0] <= w[1][0]),
+                "{window_s} s: time order"
+            );
             // Each column's extremes, by scanning: all among the points drawn.
             let drawn: std::collections::HashSet<u64> =
                 out.iter().map(|p| p[1].to_bits()).collect();
@@ -589,9 +596,17 @@ mod tests {
                 .flat_map(|(lo, hi)| [lo, hi])
                 .filter(|v| !drawn.contains(&v.to_bits()))
                 .count();
-            assert_eq!(missing, 0, "{window_s} s: of {} extremes", scanned.len() * 2);
+            assert_eq!(
+                missing,
+                0,
+                "{window_s} s: of {} extremes",
+                scanned.len() * 2
+            );
             let all_lo = scanned.iter().map(|e| e.0).fold(f64::INFINITY, f64::min);
-            let all_hi = scanned.iter().map(|e| e.1).fold(f64::NEG_INFINITY, f64::max);
+            let all_hi = scanned
+                .iter()
+                .map(|e| e.1)
+                .fold(f64::NEG_INFINITY, f64::max);
             assert!(drawn.contains(&all_lo.to_bits()) && drawn.contains(&all_hi.to_bits()));
         }
     }

@@ -348,8 +348,9 @@ impl TimePlots {
                         };
                         for s in lines.iter().filter(|_| visible) {
                             match s.value {
-                                Value::Channel { channel, factor } => history
-                                    .decimate(t0, t1, columns, channel, factor, points),
+                                Value::Channel { channel, factor } => {
+                                    history.decimate(t0, t1, columns, channel, factor, points)
+                                }
                                 Value::Constant(v) => {
                                     points.clear();
                                     points.extend([[t0, v], [t1, v]]);

@@ -93,8 +93,8 @@ pub fn run_over(
                 if let Some(flag) = options.close_on.clone() {
                     watch_close(cc.egui_ctx.clone(), flag, closed)?;
                 }
-                let app = PamrigApp::new(handle, Some(thread), options, cc.storage)
-                    .with_history(history);
+                let app =
+                    PamrigApp::new(handle, Some(thread), options, cc.storage).with_history(history);
                 Ok(Box::new(Windowed {
                     app,
                     budget: FrameBudget::default(),
