@@ -137,6 +137,12 @@ impl PamrigApp {
         self
     }
 
+    /// The app, its rolling plot window `window_s` wide.
+    pub fn with_plot_window_s(mut self, window_s: f64) -> Self {
+        self.settings.window_s = window_s;
+        self
+    }
+
     fn refresh(&mut self) {
         self.rows.clear();
         self.live.drain_rows(&mut self.rows);
@@ -306,22 +312,24 @@ impl PamrigApp {
             .show(ui, |ui| match form.kind {
                 TrajectoryKind::Sine => {
                     pair_ui(ui, "amplitude, °", &mut form.amplitude_deg, 0.1);
-                    ui.label("period, s");
+                    let label = ui.label("period, s");
                     ui.add(
                         egui::DragValue::new(&mut form.period_s)
                             .speed(0.1)
                             .range(0.5..=120.0),
-                    );
+                    )
+                    .labelled_by(label.id);
                     ui.end_row();
                 }
                 TrajectoryKind::Step => {
                     pair_ui(ui, "target, °", &mut form.target_deg, 0.1);
-                    ui.label("duration, s");
+                    let label = ui.label("duration, s");
                     ui.add(
                         egui::DragValue::new(&mut form.step_duration_s)
                             .speed(0.1)
                             .range(0.1..=30.0),
-                    );
+                    )
+                    .labelled_by(label.id);
                     ui.end_row();
                 }
                 TrajectoryKind::Hold => pair_ui(ui, "posture, °", &mut form.target_deg, 0.1),

@@ -14,7 +14,6 @@ use pamrig_experiment::view::{RtApplied, RtOptions, SyncTimingReport};
 
 use crate::app::{AppOptions, PamrigApp};
 use crate::frame_budget::{FrameBudget, FrameStats};
-use crate::history::History;
 
 /// Why the GUI could not run.
 #[derive(Debug, thiserror::Error)]
@@ -59,16 +58,17 @@ pub fn run(
     options: AppOptions,
     control: ControlOptions,
 ) -> Result<WindowReport, GuiError> {
-    run_over(live, options, control, History::new())
+    run_over(live, options, control, |app| app)
 }
 
-/// [`run`], the plots starting from `history` (older than the loop's
-/// first row, whose clock starts at zero).
+/// [`run`], the app made by `prepare` from the one `run` would show (a
+/// history to start from, older than the loop's first row, whose clock
+/// starts at zero; a plot window).
 pub fn run_over(
     live: &LiveOptions,
     options: AppOptions,
     control: ControlOptions,
-    history: History,
+    prepare: impl FnOnce(PamrigApp) -> PamrigApp + 'static,
 ) -> Result<WindowReport, GuiError> {
     let (loop_, handle) = LiveLoop::open_spinning(live, control.spin)?;
     let (thread, rt) = pamrig_experiment::live::spawn_rt(loop_, &handle, control.rt, || {})?;
@@ -93,8 +93,7 @@ pub fn run_over(
                 if let Some(flag) = options.close_on.clone() {
                     watch_close(cc.egui_ctx.clone(), flag, closed)?;
                 }
-                let app =
-                    PamrigApp::new(handle, Some(thread), options, cc.storage).with_history(history);
+                let app = prepare(PamrigApp::new(handle, Some(thread), options, cc.storage));
                 Ok(Box::new(Windowed {
                     app,
                     budget: FrameBudget::default(),
