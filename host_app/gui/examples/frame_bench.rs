@@ -190,6 +190,7 @@ fn window(args: &WindowArgs) {
     };
     let history = synthetic_history(args.history_s);
     let window_s = args.window_s;
+    let (cpu_before_s, wall) = (process_cpu_s(), Instant::now());
     let report = pamrig_gui::run_over(
         &live_options(&plant),
         app_options(&plant, Some(plan)),
@@ -197,7 +198,15 @@ fn window(args: &WindowArgs) {
         move |app| app.with_history(history).with_plot_window_s(window_s),
     )
     .unwrap();
+    let cpu_percent = match (process_cpu_s(), cpu_before_s) {
+        (Some(after), Some(before)) => format!(
+            "{:.0} %",
+            (after - before) / wall.elapsed().as_secs_f64() * 100.0
+        ),
+        _ => "–".to_owned(),
+    };
     let _ = std::fs::remove_file(&path);
+    println!("process CPU while the window was open: {cpu_percent} of one core");
     let rt = report.rt;
     println!(
         "control thread: priority {:?}, cpu {:?}, memory locked {}",
@@ -218,6 +227,15 @@ fn window(args: &WindowArgs) {
         None => println!("control loop: no SYNC timing"),
     }
     println!("window: {}", report.frames.summary());
+}
+
+/// CPU time of this process so far (user and system), s, from
+/// `/proc/self/stat` (in clock ticks of 1/100 s, as Linux reports them).
+fn process_cpu_s() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    let fields: Vec<&str> = stat.rsplit_once(')')?.1.split_whitespace().collect();
+    let ticks = |k: usize| fields.get(k)?.parse::<f64>().ok();
+    Some((ticks(11)? + ticks(12)?) / 100.0)
 }
 
 fn main() {
