@@ -10,6 +10,11 @@
 //! 5 ms one at the display's 60 Hz. The cost is smoothed over a few frames
 //! so the rate does not flicker.
 //!
+//! A frame's cost is its CPU time as eframe measures it, or the whole time
+//! to the next frame when painting held that one up ([`frame_cost_s`]):
+//! with software rendering the rasteriser's threads do most of the work,
+//! outside the frame's CPU time.
+//!
 //! The arithmetic takes the frame's cost as an argument and reads no clock.
 
 use std::time::Duration;
@@ -62,10 +67,25 @@ impl FrameBudget {
     }
 }
 
+/// What the last frame cost, s: its CPU time `cpu_s` as eframe measured
+/// it (building, tessellating, submitting), or, when the next frame came
+/// later than that and the pause asked for (`delay_s`) allow, the whole
+/// interval `interval_s`: painting held it up (a software rasteriser's own
+/// threads, the presentation), and that is drawing's cost too.
+pub fn frame_cost_s(cpu_s: Option<f64>, interval_s: Option<f64>, delay_s: f64) -> Option<f64> {
+    /// Lateness below this is the scheduler's, not the painting's, s.
+    const SLACK_S: f64 = 0.002;
+    match (cpu_s, interval_s) {
+        (Some(c), Some(i)) if i > c + delay_s + SLACK_S => Some(i),
+        (Some(c), _) => Some(c),
+        (None, _) => None,
+    }
+}
+
 /// Frame costs the window saw, for its report on closing.
 #[derive(Clone, Debug, Default)]
 pub struct FrameStats {
-    /// CPU time of each frame (building, tessellating, painting), ms.
+    /// Cost of each frame ([`frame_cost_s`]), ms.
     pub cost_ms: Vec<f64>,
     /// Time from each frame's start to the next's, ms.
     pub interval_ms: Vec<f64>,
@@ -106,7 +126,7 @@ impl FrameStats {
             Self::quantile(v, q).map_or("–".to_owned(), |x| format!("{x:.1}"))
         };
         format!(
-            "{} frames, CPU per frame median {} ms, p99 {} ms; between frames median {} ms, p99 {} ms",
+            "{} frames, cost per frame median {} ms, p99 {} ms; between frames median {} ms, p99 {} ms",
             self.cost_ms.len(),
             q(&self.cost_ms, 0.5),
             q(&self.cost_ms, 0.99),
@@ -157,6 +177,16 @@ mod tests {
             let d = b.next_delay(Some(c));
             assert_eq!(d, Duration::from_secs_f64(1.0 / 60.0));
         }
+    }
+
+    #[test]
+    fn a_frame_held_up_by_painting_costs_its_whole_interval() {
+        // On time: the CPU time is the cost.
+        assert_eq!(frame_cost_s(Some(0.010), Some(0.027), 0.017), Some(0.010));
+        // 300 ms between frames that asked for 17 ms and took 10 ms of CPU.
+        assert_eq!(frame_cost_s(Some(0.010), Some(0.300), 0.017), Some(0.300));
+        assert_eq!(frame_cost_s(None, Some(0.300), 0.017), None);
+        assert_eq!(frame_cost_s(Some(0.010), None, 0.017), Some(0.010));
     }
 
     #[test]

@@ -13,7 +13,7 @@ use pamrig_experiment::live::{LiveLoop, LiveOptions, SpawnError};
 use pamrig_experiment::view::{RtApplied, RtOptions, SyncTimingReport};
 
 use crate::app::{AppOptions, PamrigApp};
-use crate::frame_budget::{FrameBudget, FrameStats};
+use crate::frame_budget::{FrameBudget, FrameStats, frame_cost_s};
 
 /// Why the GUI could not run.
 #[derive(Debug, thiserror::Error)]
@@ -98,6 +98,7 @@ pub fn run_over(
                     app,
                     budget: FrameBudget::default(),
                     last_start: None,
+                    last_delay: Duration::ZERO,
                     report,
                 }))
             }),
@@ -137,26 +138,27 @@ struct Windowed {
     app: PamrigApp,
     budget: FrameBudget,
     last_start: Option<Instant>,
+    /// The pause asked for after the last frame.
+    last_delay: Duration,
     report: Arc<Mutex<WindowReport>>,
 }
 
 impl eframe::App for Windowed {
     fn ui(&mut self, ui: &mut egui::Ui, frame: &mut eframe::Frame) {
         let now = Instant::now();
-        // The previous frame's whole cost: building, tessellating, painting.
-        let cost_s = frame.info().cpu_usage.map(f64::from);
-        let interval_ms = self
-            .last_start
-            .map(|t| now.duration_since(t).as_secs_f64() * 1e3);
+        // The previous frame's cost: building, tessellating, painting.
+        let interval_s = self.last_start.map(|t| now.duration_since(t).as_secs_f64());
         self.last_start = Some(now);
+        let cpu_s = frame.info().cpu_usage.map(f64::from);
+        let cost_s = frame_cost_s(cpu_s, interval_s, self.last_delay.as_secs_f64());
         self.report
             .lock()
             .unwrap_or_else(PoisonError::into_inner)
             .frames
-            .push(cost_s.map(|c| c * 1e3), interval_ms);
+            .push(cost_s.map(|c| c * 1e3), interval_s.map(|i| i * 1e3));
         self.app.ui(ui, frame);
-        ui.ctx()
-            .request_repaint_after(self.budget.next_delay(cost_s));
+        self.last_delay = self.budget.next_delay(cost_s);
+        ui.ctx().request_repaint_after(self.last_delay);
     }
 
     fn save(&mut self, storage: &mut dyn eframe::Storage) {
