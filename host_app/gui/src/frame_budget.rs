@@ -35,7 +35,7 @@ impl Default for FrameBudget {
     fn default() -> Self {
         Self {
             min_interval_s: 1.0 / 60.0,
-            max_interval_s: 0.25,
+            max_interval_s: 1.0,
             share: 0.5,
             smoothed_cost_s: None,
         }
@@ -152,7 +152,7 @@ mod tests {
         let d = b.next_delay(Some(0.030)).as_secs_f64();
         assert!((d - 0.030).abs() < 1e-9, "{d}");
         // Never longer than the longest interval.
-        assert_eq!(b.next_delay(Some(10.0)), Duration::from_secs_f64(0.25));
+        assert_eq!(b.next_delay(Some(10.0)), Duration::from_secs_f64(1.0));
     }
 
     #[test]
