@@ -332,11 +332,10 @@ fn is_root() -> bool {
         .unwrap_or(false)
 }
 
-/// pamrig with `args`, as root without CAP_SYS_NICE in its bounding set
-/// (the rtprio limit stays what it is, 0 by default); otherwise as this
-/// user. No display, so a window that got as far as opening fails.
-fn pamrig_without_sys_nice(args: &[&std::ffi::OsStr]) -> std::process::Output {
-    let mut cmd = if is_root() && std::path::Path::new("/usr/bin/setpriv").exists() {
+/// pamrig as root with CAP_SYS_NICE dropped from its bounding set (the
+/// rtprio limit stays what it is, 0 by default); otherwise as this user.
+fn without_sys_nice() -> Command {
+    if is_root() && std::path::Path::new("/usr/bin/setpriv").exists() {
         let mut c = Command::new("/usr/bin/setpriv");
         c.args([
             "--bounding-set",
@@ -349,7 +348,14 @@ fn pamrig_without_sys_nice(args: &[&std::ffi::OsStr]) -> std::process::Output {
         c
     } else {
         pamrig()
-    };
+    }
+}
+
+/// pamrig with `args`, as root without CAP_SYS_NICE in its bounding set
+/// (the rtprio limit stays what it is, 0 by default); otherwise as this
+/// user. No display, so a window that got as far as opening fails.
+fn pamrig_without_sys_nice(args: &[&std::ffi::OsStr]) -> std::process::Output {
+    let mut cmd = without_sys_nice();
     cmd.args(args)
         .env_remove("DISPLAY")
         .env_remove("WAYLAND_DISPLAY")
@@ -445,22 +451,7 @@ fn without_the_permission_sched_fifo_is_refused_in_words_and_nothing_is_recorded
             .args(["--realtime", "--rt-priority", "50", "--json", "--log"])
             .arg(&log);
     };
-    // As root, drop CAP_SYS_NICE from the bounding set (the rtprio limit
-    // stays what it is, 0 by default); otherwise run as this user.
-    let mut cmd = if is_root() && std::path::Path::new("/usr/bin/setpriv").exists() {
-        let mut c = Command::new("/usr/bin/setpriv");
-        c.args([
-            "--bounding-set",
-            "-sys_nice",
-            "--inh-caps",
-            "-sys_nice",
-            "--",
-        ])
-        .arg(env!("CARGO_BIN_EXE_pamrig"));
-        c
-    } else {
-        pamrig()
-    };
+    let mut cmd = without_sys_nice();
     run_args(&mut cmd);
     let out = cmd.output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
