@@ -219,16 +219,7 @@ impl Workspace {
         let mut worst: Option<SupplyShortfall> = None;
         for k in 0..=n {
             let theta = trajectory.at(t0 + (t1 - t0) * k as f64 / n as f64).theta;
-            let terms = self.model.terms(
-                &theta,
-                &Vector2::zeros(),
-                &Vector3::repeat(self.allocation.null_space_pa),
-            );
-            let p = allocate(
-                &terms.f_t,
-                &(terms.g - terms.g_t),
-                self.allocation.null_space_pa,
-            );
+            let p = self.holding_pressures(&theta);
             for i in 0..3 {
                 if p[i] > p_max && worst.as_ref().is_none_or(|w| p[i] > w.need_pa) {
                     worst = Some(SupplyShortfall {
@@ -246,24 +237,29 @@ impl Workspace {
     /// The muscles' static pressures holding posture `theta`, Pa gauge:
     /// the controller's allocation (43) with no motion and no error.
     pub fn static_pressures(&self, theta: &Vector2<f64>) -> Vector3<f64> {
-        let terms = self.model.terms(
-            theta,
-            &Vector2::zeros(),
-            &Vector3::repeat(self.allocation.null_space_pa),
-        );
         let p_max = (self.air.supply_pa_gauge - self.allocation.supply_margin_pa).max(0.0);
-        allocate(
-            &terms.f_t,
-            &(terms.g - terms.g_t),
-            self.allocation.null_space_pa,
-        )
-        .map(|p| {
+        self.holding_pressures(theta).map(|p| {
             if p.is_finite() {
                 p.clamp(0.0, p_max)
             } else {
                 0.0
             }
         })
+    }
+
+    /// The allocation (43) of the torque that holds posture `theta` still,
+    /// not yet kept within the supply, Pa gauge.
+    fn holding_pressures(&self, theta: &Vector2<f64>) -> Vector3<f64> {
+        let terms = self.model.terms(
+            theta,
+            &Vector2::zeros(),
+            &Vector3::repeat(self.allocation.null_space_pa),
+        );
+        allocate(
+            &terms.f_t,
+            &(terms.g - terms.g_t),
+            self.allocation.null_space_pa,
+        )
     }
 
     /// A fully open valve's pressure rate into (`filling`) or out of
