@@ -106,8 +106,17 @@ pub struct Gains {
     pub eps2: f64,
     /// Rate of the fast adaptation d̂c1 (46) (the paper's γ_d2), per axis.
     pub gamma_dc1: [f64; 2],
-    /// Bound of |d̂c1|, N·m.
+    /// Bound of |d̂c1|, N·m, with `dc1_bound = "fixed"`.
     pub dc1_max_n_m: f64,
+    /// Where the bound of |d̂c1| comes from (optional key, default `fixed`).
+    #[serde(default)]
+    pub dc1_bound: Dc1Bound,
+    /// Whether d̂c1 stops integrating where it would ask more of a valve
+    /// the node reports saturated (optional key, default `false`: measured
+    /// worse than without on 4 of the 8 plant/calibration cases, better on
+    /// 2; docs/realistic-plant.md).
+    #[serde(default)]
+    pub dc1_anti_windup: bool,
     /// The velocity the model compensation's friction, nominal and
     /// learned, is taken at (optional key, default `desired`).
     #[serde(default)]
@@ -116,6 +125,32 @@ pub struct Gains {
     /// reversal (optional key, default `model`).
     #[serde(default)]
     pub friction_flip: FrictionFlip,
+}
+
+/// DARC's default rates, picked on `realistic.toml` after calibration by a
+/// sweep of one factor s over s·(0.1 w²), w the datasheet model's prior
+/// half-widths (3e-4 m², 1e-4 m², 30 N, 15 N, 59 N, 16.9 N): s = 10 had the
+/// lowest L2[e] there (docs/realistic-plant.md, "DARC's γ, in physical
+/// units").
+pub const DEFAULT_DARC_GAMMA_SI: [f64; 6] = [9e-8, 1e-8, 900.0, 225.0, 3500.0, 285.0];
+
+fn default_darc_gamma_si() -> [f64; 6] {
+    DEFAULT_DARC_GAMMA_SI
+}
+
+/// The bound of the fast adaptation d̂c1 (46).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Dc1Bound {
+    /// The largest model error the estimator's prior box admits at the
+    /// operating point: d_t0's half-width plus |Φ| times the width of every
+    /// muscle coordinate's interval, per axis (ARCHITECTURE.md, "The bound
+    /// of d̂c1"). It narrows with the calibrated prior; measured worse than
+    /// `fixed` on a plant outside the model's family.
+    Prior,
+    /// `dc1_max_n_m`, whatever the prior.
+    #[default]
+    Fixed,
 }
 
 /// The smoothing of sgn(ẋ_d) in the desired compensation's friction.
@@ -214,11 +249,21 @@ pub struct EstimatorPrior {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DarcAdaptation {
-    /// Adaptation rates over β_t's six muscle coordinates (the paper's
-    /// a1 … af2, in the centred basis), in prior units: 1/(N·m·rad), the
-    /// estimate in half-widths of its prior box per N·m·rad of Φ_nᵀ z2.
-    /// DARC leaves d_t0 to the fast adaptation d̂c1.
-    pub gamma: [f64; 6],
+    /// Adaptation rates Γ of β̂' = −Γ Φ_dᵀ z2 over β_t's six muscle
+    /// coordinates (the centred basis of [`crate::parameters`]: area level
+    /// and shape, residual level and shape, friction level and shape), in
+    /// physical units [β_k]²/(N·m·rad): m⁴/(N·m·rad) for the two area
+    /// coordinates, N/(m·rad) for the four force ones. Φ_d is the regressor
+    /// the compensation applies (at the desired rate). Physical units keep
+    /// the gain where it was tuned when a calibration narrows the box.
+    /// DARC leaves d_t0 to the fast adaptation d̂c1. Optional key, default
+    /// [`DEFAULT_DARC_GAMMA_SI`].
+    #[serde(default = "default_darc_gamma_si")]
+    pub gamma_si: [f64; 6],
+    /// The rates in prior units of earlier versions: refused with a note
+    /// on how to convert (they scaled with the box's half-widths).
+    #[serde(default, skip_serializing)]
+    pub gamma: Option<[f64; 6]>,
 }
 
 /// The pressure allocation (43).
@@ -347,8 +392,17 @@ impl ControllerConfig {
             hi,
             "must be at least 1: the nominal friction is inside the prior",
         );
+        if let Some(old) = self.darc.gamma {
+            c.fail(
+                "darc.gamma",
+                format!("{old:?}"),
+                "is no longer read: give darc.gamma_si, the rates in physical units \
+                 (γ_si = γ · w², w the prior box's half-widths: the old default 0.1 is \
+                 gamma_si = [9e-9, 1e-9, 90, 22.5, 350, 28.5] on the datasheet model)",
+            );
+        }
         for i in 0..6 {
-            non_negative(c, format!("darc.gamma[{i}]"), self.darc.gamma[i]);
+            non_negative(c, format!("darc.gamma_si[{i}]"), self.darc.gamma_si[i]);
         }
         let a = &self.allocation;
         non_negative(c, "allocation.null_space_pa".into(), a.null_space_pa);
@@ -393,6 +447,29 @@ mod tests {
             e.to_string().starts_with("test.toml: gains.kc[0] = 0"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn darc_rates_in_prior_units_are_refused_with_how_to_convert() {
+        let paper = ControllerConfig::paper().unwrap();
+        assert_eq!(paper.darc.gamma_si, DEFAULT_DARC_GAMMA_SI);
+        let e = edited(
+            "[darc]\n",
+            "[darc]\ngamma = [0.1, 0.1, 0.1, 0.1, 0.1, 0.1]\n",
+        )
+        .unwrap_err();
+        assert!(
+            e.to_string().contains("darc.gamma") && e.to_string().contains("gamma_si"),
+            "{e}"
+        );
+        let e = edited("gamma_si = [9.0e-8,", "gamma_si = [-9.0e-8,").unwrap_err();
+        assert!(e.to_string().contains("darc.gamma_si[0]"), "{e}");
+        let bound = edited("\ndc1_bound = \"fixed\"", "\ndc1_bound = \"prior\"").unwrap();
+        assert_eq!(bound.gains.dc1_bound, Dc1Bound::Prior);
+        assert_eq!(paper.gains.dc1_bound, Dc1Bound::Fixed);
+        assert!(!paper.gains.dc1_anti_windup);
+        let e = edited("\ndc1_bound = \"fixed\"", "\ndc1_bound = \"both\"").unwrap_err();
+        assert!(e.to_string().contains("both"), "{e}");
     }
 
     #[test]

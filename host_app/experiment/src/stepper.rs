@@ -14,13 +14,14 @@ use std::collections::{BTreeMap, VecDeque};
 
 use nalgebra::Vector3;
 use pamrig_control::config::{Allocation, ControllerConfig, ControllerKind};
-use pamrig_control::controller::{ControlOutput, Controller};
+use pamrig_control::controller::{ControlOutput, Controller, ValveSaturation};
 use pamrig_control::indexes::{IndexAccumulator, Indexes};
 use pamrig_control::model::NominalModel;
 use pamrig_control::nominal_file::{CalibratedPrior, NominalFile};
 use pamrig_control::parameters::ParameterSpace;
 use pamrig_control::trajectory::{Reference, Trajectory};
 use pamrig_control::workspace::Workspace;
+use pamrig_protocol::StatusFlags;
 use pamrig_record::{BusStatus, Estimates, LogClock, NodeStatus, Nodes, Posture, RecordHandle};
 use pamrig_session::{Cycle, PressureSetpoint, Session, SessionError, SessionState, SimHandle};
 use pamrig_sim::PlantFile;
@@ -98,6 +99,12 @@ pub fn control_cycle(
     let cycle = session.cycle_with(|t_s, samples| {
         let x = Vector3::from(samples.map(|s| f64::from(s.contraction_m)));
         let p = Vector3::from(samples.map(|s| f64::from(s.pressure_pa)));
+        controller.set_valve_saturation(samples.map(|s| {
+            ValveSaturation::from_sample(
+                s.status.contains(StatusFlags::DUTY_SATURATED),
+                f64::from(s.duty_cmd),
+            )
+        }));
         let out = controller.step(t_s, &x, &p, reference);
         output = Some(out);
         Some(out.setpoints.map(|s| PressureSetpoint {

@@ -217,7 +217,7 @@ fn darc_adaptation_helps() {
         let s = spec(ControllerKind::Darc, paper_sine(15.0), plant(name), 60.0);
         let on = run(&s).indexes;
         let mut off = s.clone();
-        off.config.darc.gamma = [0.0; 6];
+        off.config.darc.gamma_si = [0.0; 6];
         let off = run(&off).indexes;
         for axis in 0..2 {
             assert!(

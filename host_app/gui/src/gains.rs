@@ -15,12 +15,15 @@ pub const GAIN_FIELDS: [(&str, &str); 15] = [
     ("ε2, rad/s", "gains.eps2"),
     ("γ d_c1 θx", "gains.gamma_dc1[0]"),
     ("γ d_c1 θy", "gains.gamma_dc1[1]"),
-    ("|d_c1| max, N·m", "gains.dc1_max_n_m"),
+    ("|d_c1| max (fixed bound), N·m", "gains.dc1_max_n_m"),
     ("p0 null space, Pa", "allocation.null_space_pa"),
     ("supply margin, Pa", "allocation.supply_margin_pa"),
-    ("p_dot_dc filter, rad/s", "allocation.p_dot_filter_rad_s"),
-    ("DARC γ area level", "darc.gamma[0]"),
-    ("DARC γ residual level", "darc.gamma[2]"),
+    (
+        "p_dot_dc filter (filtered), rad/s",
+        "allocation.p_dot_filter_rad_s",
+    ),
+    ("DARC γ area level, m⁴/(N·m·rad)", "darc.gamma_si[0]"),
+    ("DARC γ residual level, N/(m·rad)", "darc.gamma_si[2]"),
 ];
 
 /// The value of `key` in `config`.
@@ -41,8 +44,8 @@ fn slot<'a>(config: &'a mut ControllerConfig, key: &str) -> Option<&'a mut f64> 
         "allocation.null_space_pa" => &mut a.null_space_pa,
         "allocation.supply_margin_pa" => &mut a.supply_margin_pa,
         "allocation.p_dot_filter_rad_s" => &mut a.p_dot_filter_rad_s,
-        "darc.gamma[0]" => &mut config.darc.gamma[0],
-        "darc.gamma[2]" => &mut config.darc.gamma[2],
+        "darc.gamma_si[0]" => &mut config.darc.gamma_si[0],
+        "darc.gamma_si[2]" => &mut config.darc.gamma_si[2],
         _ => return None,
     })
 }
