@@ -229,6 +229,12 @@ pub struct NodeConfig {
     pub velocity_filter_rad_s: f32,
     /// What a tripped watchdog leaves the valves in.
     pub safe_state: SafeState,
+    /// The pressure loop computes the duty once per PWM period, at its last
+    /// tick, from the pressure and p_d averaged over the period (a comb
+    /// filter with nulls at the PWM frequency and its harmonics), instead of
+    /// at every tick from the last reading. Only the last tick's duty of a
+    /// period reaches the valves either way.
+    pub duty_per_period: bool,
     /// Valve PWM.
     pub pwm: PwmConfig,
     /// SYNC and setpoint supervision.
@@ -255,6 +261,7 @@ impl NodeConfig {
             heartbeat_period_us: 100_000,
             velocity_filter_rad_s: 2.0 * core::f32::consts::PI * 20.0,
             safe_state: SafeState::Hold,
+            duty_per_period: false,
             pwm: PwmConfig::default(),
             watchdog: WatchdogConfig::default(),
             chamber: ChamberModel::default(),

@@ -515,13 +515,30 @@ impl Node {
             ErrorCode::OVERPRESSURE,
             p_raw,
         );
-        self.duty_saturated = false;
         let action = self.valve_action();
+        let per_period = self.config.duty_per_period;
         match (action, self.reading, self.setpoint) {
+            (None, Some((p, x)), Some((setpoint, SetpointMode::Control)))
+                if per_period
+                    && !self
+                        .pwm
+                        .latches_within(now_us, u64::from(self.config.control_period_us)) =>
+            {
+                // Not the period's last tick: the duty of the period
+                // computed last (already latched, or pending) stands.
+                self.p_d_pa =
+                    self.pressure_loop
+                        .accumulate(now_us, p, x, &setpoint, self.pwm.applied_duty());
+                self.pwm.set_override(None);
+            }
             (None, Some((p, x)), Some((setpoint, SetpointMode::Control))) => {
-                let out = self
-                    .pressure_loop
-                    .step(now_us, p, x, &setpoint, self.pwm.applied_duty());
+                let applied = self.pwm.applied_duty();
+                let out = if per_period {
+                    self.pressure_loop
+                        .step_averaged(now_us, p, x, &setpoint, applied)
+                } else {
+                    self.pressure_loop.step(now_us, p, x, &setpoint, applied)
+                };
                 self.p_d_pa = out.p_d_pa;
                 self.duty_saturated = out.saturated;
                 self.duty_cmd = out.duty;
@@ -529,6 +546,7 @@ impl Node {
                 self.pwm.set_duty(out.duty);
             }
             (action, reading, _) => {
+                self.duty_saturated = false;
                 if let Some((p, x)) = reading {
                     self.pressure_loop
                         .observe(now_us, p, x, self.pwm.applied_duty());

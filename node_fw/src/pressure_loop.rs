@@ -91,6 +91,16 @@ pub struct PressureLoop {
     estimator: ActuatorEstimator,
     velocity: VelocityFilter,
     last_us: Option<u64>,
+    window: Window,
+}
+
+/// Pressure and p_d summed over the ticks since the last per-period step.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct Window {
+    p_sum: f32,
+    p_d_sum: f32,
+    dt_sum: f32,
+    ticks: u32,
 }
 
 impl PressureLoop {
@@ -105,6 +115,7 @@ impl PressureLoop {
             estimator: ActuatorEstimator::new(config.estimator),
             velocity: VelocityFilter::new(config.velocity_filter_rad_s),
             last_us: None,
+            window: Window::default(),
         }
     }
 
@@ -123,9 +134,11 @@ impl PressureLoop {
         &self.estimator
     }
 
-    /// Clears the fast adaptation (when the loop is not in charge of the valves).
+    /// Clears the fast adaptation and the period's sums (when the loop is
+    /// not in charge of the valves).
     pub fn reset_adaptation(&mut self) {
         self.dc2_pa_s = 0.0;
+        self.window = Window::default();
     }
 
     /// Tracks the measurements while the loop is not driving the valves, so
@@ -156,6 +169,13 @@ impl PressureLoop {
         dt.min(0.1)
     }
 
+    /// p_d at `now_us`: the setpoint carried forward along ṗ_dc, kept within
+    /// [atmosphere, the pressure limit] (the safety invariant).
+    fn p_d_at(&self, now_us: u64, setpoint: &ActiveSetpoint) -> f32 {
+        let since_s = now_us.saturating_sub(setpoint.received_us) as f32 * 1e-6;
+        (setpoint.p_d_pa + setpoint.p_dot_dc_pa_s * since_s).clamp(0.0, self.max_pressure_pa)
+    }
+
     /// One tick: measured gauge pressure and contraction, the setpoint in
     /// force, and the duty applied since the last tick (for the estimator).
     pub fn step(
@@ -167,11 +187,69 @@ impl PressureLoop {
         applied_duty: f32,
     ) -> LoopOutput {
         let (x_dot, dt) = self.observe_dt(now_us, p_pa, x_m, applied_duty);
+        let p_d = self.p_d_at(now_us, setpoint);
+        self.window = Window::default();
+        self.control(p_pa, p_d, x_m, x_dot, dt, setpoint)
+    }
+
+    /// A tick of the per-period duty that is not the period's last: the
+    /// estimator and the velocity filter follow the reading, the pressure
+    /// and p_d join the period's sums. Returns p_d, Pa gauge.
+    pub fn accumulate(
+        &mut self,
+        now_us: u64,
+        p_pa: f32,
+        x_m: f32,
+        setpoint: &ActiveSetpoint,
+        applied_duty: f32,
+    ) -> f32 {
+        let (_, dt) = self.observe_dt(now_us, p_pa, x_m, applied_duty);
+        let p_d = self.p_d_at(now_us, setpoint);
+        self.add_to_window(p_pa, p_d, dt);
+        p_d
+    }
+
+    /// The period's last tick of the per-period duty: the duty from the
+    /// pressure and p_d averaged over the period's ticks (this one
+    /// included), d̂c2 integrated over the period. The sums start again.
+    pub fn step_averaged(
+        &mut self,
+        now_us: u64,
+        p_pa: f32,
+        x_m: f32,
+        setpoint: &ActiveSetpoint,
+        applied_duty: f32,
+    ) -> LoopOutput {
+        let (x_dot, dt) = self.observe_dt(now_us, p_pa, x_m, applied_duty);
+        let p_d = self.p_d_at(now_us, setpoint);
+        self.add_to_window(p_pa, p_d, dt);
+        let w = core::mem::take(&mut self.window);
+        let n = w.ticks.max(1) as f32;
+        self.control(w.p_sum / n, w.p_d_sum / n, x_m, x_dot, w.dt_sum, setpoint)
+    }
+
+    fn add_to_window(&mut self, p_pa: f32, p_d: f32, dt: f32) {
+        if p_pa.is_finite() {
+            let w = &mut self.window;
+            w.p_sum += p_pa;
+            w.p_d_sum += p_d;
+            w.dt_sum += dt;
+            w.ticks += 1;
+        }
+    }
+
+    /// (52)–(57) and (61) at pressure `p_pa` against `p_d`, d̂c2 integrated
+    /// over `dt` s.
+    fn control(
+        &mut self,
+        p_pa: f32,
+        p_d: f32,
+        x_m: f32,
+        x_dot: f32,
+        dt: f32,
+        setpoint: &ActiveSetpoint,
+    ) -> LoopOutput {
         let g = &self.gains;
-        let since_s = now_us.saturating_sub(setpoint.received_us) as f32 * 1e-6;
-        // The safety invariant: p_d within [atmosphere, 0.6 MPa gauge].
-        let p_d =
-            (setpoint.p_d_pa + setpoint.p_dot_dc_pa_s * since_s).clamp(0.0, self.max_pressure_pa);
         let z3 = p_pa - p_d;
         let [beta_f, beta_g, _] = self.estimator.beta();
         let f_p = beta_f * self.chamber.f_p(x_m);

@@ -208,6 +208,17 @@ impl Pwm {
         }
     }
 
+    /// Whether the next period start (where the pending duty is latched)
+    /// lies after `now_us` and within `horizon_us` of it, or the PWM has not
+    /// started. A period start at `now_us` that [`Self::update`] has not yet
+    /// seen is not within: the duty pending for it is already set.
+    pub fn latches_within(&self, now_us: u64, horizon_us: u64) -> bool {
+        self.period_start_us.is_none_or(|start| {
+            let next = start.saturating_add(self.period());
+            next > now_us && next <= now_us.saturating_add(horizon_us)
+        })
+    }
+
     /// Time of the next output change at or after `now_us`: a pulse start or
     /// end, or the next period start (where `update` must be called to plan
     /// the next pulse, whether or not the output then changes). `now_us` if

@@ -266,10 +266,12 @@ fn visit(c: &mut NodeConfig, v: &mut dyn FnMut(&mut dyn Word)) {
 pub fn config_words(config: &NodeConfig) -> [u32; CONFIG_WORDS] {
     let mut words = [0; CONFIG_WORDS];
     words[0] = u32::from(config.node_id.get());
+    // Bit 0 the safe state, bit 1 the per-period duty (absent, 0, in
+    // recordings made before it existed).
     words[1] = match config.safe_state {
         SafeState::Hold => 0,
         SafeState::Vent => 1,
-    };
+    } | u32::from(config.duty_per_period) << 1;
     let mut c = *config;
     let mut i = 2;
     visit(&mut c, &mut |w| {
@@ -291,11 +293,12 @@ pub fn config_from_words(words: &[u32]) -> Result<NodeConfig, ReplayError> {
         .and_then(NodeId::new)
         .ok_or(ReplayError::BadConfig)?;
     let mut c = NodeConfig::new(node_id);
-    c.safe_state = match words[1] {
+    c.safe_state = match words[1] & !0b10 {
         0 => SafeState::Hold,
         1 => SafeState::Vent,
         _ => return Err(ReplayError::BadConfig),
     };
+    c.duty_per_period = words[1] & 0b10 != 0;
     let mut i = 2;
     visit(&mut c, &mut |w| {
         if let Some(&word) = words.get(i) {

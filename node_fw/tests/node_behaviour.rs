@@ -523,3 +523,70 @@ fn any_setpoint_the_node_takes_is_clamped_to_its_configured_pressure_limit() {
         "p_d {highest} Pa above the 300 kPa limit"
     );
 }
+
+/// The duty commands of 400 ticks (1 ms) at p_d = 2 bar with a pressure
+/// reading that carries a ripple at the PWM frequency (50 Hz) and a slower
+/// offset, SYNC and setpoint every 2 ms.
+fn duty_under_ripple(per_period: bool) -> Vec<f32> {
+    let mut config = NodeConfig::new(me());
+    config.duty_per_period = per_period;
+    let mut node = operational(config);
+    let mut sync = SyncCounter::FIRST;
+    let mut t = 1_000u64;
+    let mut duties = Vec::new();
+    for k in 0..200u32 {
+        deliver(&mut node, Message::Sync(sync), t);
+        deliver(
+            &mut node,
+            setpoint(sync, 2e5, SetpointMode::Control),
+            t + 300,
+        );
+        for _ in 0..2 {
+            let phase = (t % 20_000) as f32 / 20_000.0 * core::f32::consts::TAU;
+            let slow = if k < 100 { -2_000.0 } else { -4_000.0 };
+            node.tick(t, Ok(2e5 + slow + 3_000.0 * phase.sin()), Ok(0.06));
+            node.valve_commands(t);
+            duties.push(node.duty_cmd());
+            t += 1_000;
+        }
+        sync = sync.next();
+        drain(&mut node);
+    }
+    duties
+}
+
+#[test]
+fn the_per_period_duty_changes_once_a_pwm_period_and_ignores_the_pwm_ripple() {
+    let every_tick = duty_under_ripple(false);
+    let per_period = duty_under_ripple(true);
+    let changes = |d: &[f32]| d.windows(2).filter(|w| w[0] != w[1]).count();
+    // 400 ticks are 20 PWM periods.
+    assert!(
+        changes(&per_period) <= 20,
+        "per-period duty changed {} times in 20 periods",
+        changes(&per_period)
+    );
+    assert!(changes(&every_tick) > 100, "{}", changes(&every_tick));
+    // The ripple averages out over a period: within each half of the run
+    // (one offset each) the per-period duty barely moves after its first
+    // periods, where the every-tick duty follows the ripple.
+    let spread = |d: &[f32]| {
+        let (lo, hi) = d
+            .iter()
+            .fold((f32::MAX, f32::MIN), |(lo, hi), v| (lo.min(*v), hi.max(*v)));
+        hi - lo
+    };
+    let (late_first, late_second) = (&per_period[120..200], &per_period[320..400]);
+    let (tick_first, tick_second) = (&every_tick[120..200], &every_tick[320..400]);
+    assert!(
+        spread(late_first) < 0.2 * spread(tick_first)
+            && spread(late_second) < 0.2 * spread(tick_second),
+        "per-period spread {} / {}, every tick {} / {}",
+        spread(late_first),
+        spread(late_second),
+        spread(tick_first),
+        spread(tick_second)
+    );
+    // Both fill: the pressure is below p_d on average.
+    assert!(per_period[399] > 0.0 && every_tick[399] > 0.0);
+}

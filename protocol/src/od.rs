@@ -119,6 +119,7 @@ pub enum Key {
     Eps3,
     Gamma,
     Dc2Max,
+    DutyPerPeriod,
     EstimatorFilter,
     EstimatorForgetting,
     EstimatorNormalization,
@@ -403,7 +404,7 @@ const fn error_field(n: u8, name: &'static str) -> Entry {
 }
 
 /// Every entry, sorted by index and subindex.
-pub static DICTIONARY: [Entry; 58] = [
+pub static DICTIONARY: [Entry; 59] = [
     entry(0x1000, 0, "device_type", Unsigned32).about("Device type: no CiA device profile"),
     entry(0x1001, 0, "error_register", Unsigned8)
         .ro(Key::ErrorRegister)
@@ -453,7 +454,7 @@ pub static DICTIONARY: [Entry; 58] = [
         .default(crate::heartbeat::PROTOCOL_VERSION as f64)
         .about("Revision number: the wire protocol version"),
     entry(0x1018, 4, "identity.serial", Unsigned32).about("Serial number (none)"),
-    highest(0x2000, "pressure_loop.highest", 5),
+    highest(0x2000, "pressure_loop.highest", 6),
     entry(0x2000, 1, "pressure_loop.k3", Real32)
         .rw(Key::K3)
         .unit("1/s")
@@ -484,6 +485,11 @@ pub static DICTIONARY: [Entry; 58] = [
         .range(0.0, 1.0e7)
         .default(200_000.0)
         .about("Bound of the magnitude of dc2"),
+    entry(0x2000, 6, "pressure_loop.duty_per_period", Unsigned8)
+        .rw(Key::DutyPerPeriod)
+        .range(0.0, 1.0)
+        .default(0.0)
+        .about("1: the duty once per PWM period from the period-averaged pressure; 0: every tick"),
     highest(0x2001, "estimator.highest", 5),
     entry(0x2001, 1, "estimator.filter", Real32)
         .rw(Key::EstimatorFilter)

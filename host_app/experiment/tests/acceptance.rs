@@ -357,3 +357,55 @@ fn a_5_s_sine_with_larger_valves() {
     let worse = run(&measured);
     assert!(worse.indexes.l2_e_deg[1] > r.indexes.l2_e_deg[1]);
 }
+
+const REALISTIC: [&str; 3] = ["realistic", "realistic_b", "realistic_mhe4"];
+
+/// The Sec. V runs on the realistic plants (sim/plants/realistic*.toml: effects from published
+/// measurements, outside the controller's model family), after `pamrig calibrate`, 15 s sine,
+/// 60 s. docs/realistic-plant.md has every figure; the README says which paper figures these
+/// plants do not reach and what costs them.
+///
+/// Met, asserted: the pressure stays ≤ 0.6 MPa (every run); at a 0.39 MPa supply L2[e] is
+/// within 25 % of 0.5 MPa's (measured ratios 0.77–1.23); DARC's adaptation beats its frozen
+/// self (γ = 0) on L2[e], both axes (measured 5–39 % lower).
+///
+/// Not met, held near the measured level so that a regression fails: the paper's L2[e] ≤
+/// (0.0514, 0.0842)° (measured (0.103, 0.132)°, (0.107, 0.109)°, (0.091, 0.147)°), e_M and e_F;
+/// DIARC beating DARC (DIARC/DARC 0.91–1.52 against the paper's 0.56, 0.43).
+#[test]
+fn on_the_realistic_plants_after_calibration() {
+    // Measured L2[e] of calibrated DIARC, degrees, per plant.
+    let measured = [[0.1025, 0.1316], [0.1067, 0.1085], [0.0911, 0.1468]];
+    for (name, level) in REALISTIC.into_iter().zip(measured) {
+        let s = spec_calibrated(paper_sine(15.0), name, 60.0);
+        let diarc = run(&s).indexes;
+        below(
+            &format!("{name} calibrated DIARC L2[e] (1.15 x measured)"),
+            diarc.l2_e_deg,
+            level.map(|l| 1.15 * l),
+        );
+        let mut low = s.clone();
+        low.set_supply_mpa(0.39).unwrap();
+        let low = run(&low).indexes;
+        let mut darc = s.clone();
+        darc.controller = ControllerKind::Darc;
+        let adapting = run(&darc).indexes;
+        darc.config.darc.gamma_si = [0.0; 6];
+        let held = run(&darc).indexes;
+        for axis in 0..2 {
+            let ratio = low.l2_e_deg[axis] / diarc.l2_e_deg[axis];
+            assert!(
+                (0.75..=1.25).contains(&ratio),
+                "{name} axis {axis}: L2[e] {:.4} at 0.39 MPa vs {:.4} at 0.5 MPa",
+                low.l2_e_deg[axis],
+                diarc.l2_e_deg[axis]
+            );
+            assert!(
+                adapting.l2_e_deg[axis] < held.l2_e_deg[axis],
+                "{name}: DARC L2[e][{axis}] {:.4} adapting, not below {:.4} frozen",
+                adapting.l2_e_deg[axis],
+                held.l2_e_deg[axis]
+            );
+        }
+    }
+}
