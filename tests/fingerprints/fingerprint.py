@@ -28,9 +28,18 @@ SPREAD = ROOT / "sim" / "spreads" / "default.toml"
 VOLATILE = {"sim_speed_x", "rt", "wall_s", "elapsed_s", "jobs"}
 
 # Keys `run --json` gained after the fingerprints were taken, with what they
-# say: whether the run ended on its own (the signal policy). A new key goes
-# here with its reason; a changed value of an old key is a changed behaviour.
-ADDED = {"complete", "stopped_on_request", "aborted"}
+# say: whether the run ended on its own (the signal policy); the duty indexes
+# of the duty the valves applied (the built-in rig's PWM), beside the
+# command's. A new key goes here with its reason; a changed value of an old
+# key is a changed behaviour.
+ADDED = {
+    "complete",
+    "stopped_on_request",
+    "aborted",
+    "l2_u_applied",
+    "l2_du_applied",
+    "c_u_applied",
+}
 
 
 def scrub(value):

@@ -158,4 +158,20 @@ fn a_supply_too_low_for_the_postures_is_warned_of_and_the_pressures_are_the_expe
         normal["max_pressure_trajectory_pa"].as_f64().unwrap(),
     );
     assert!(run > 0.0 && run <= all, "{run} {all}");
+    // On the built-in rig the duty the valves applied is reported beside
+    // the command's: each PWM period's, so it differs from the command.
+    let applied = normal["c_u_applied"].as_array().unwrap();
+    let command = normal["c_u"].as_array().unwrap();
+    assert_eq!(applied.len(), 3, "{normal}");
+    assert!(
+        applied
+            .iter()
+            .all(|c| c.as_f64().is_some_and(|c| c.is_finite() && c > 0.0)),
+        "{applied:?}"
+    );
+    assert_ne!(applied, command, "{normal}");
+    assert!(
+        normal["l2_u_applied"][0].as_f64().unwrap() > 0.0,
+        "{normal}"
+    );
 }

@@ -35,9 +35,13 @@ fn main() {
         };
         let plant = PlantFile::load(std::path::Path::new(plant_path)).unwrap();
         for per_period in [false, true] {
-            let mut spec =
-                RunSpec::paper(ControllerKind::Diarc, Trajectory::paper_sine(), plant.clone(), 60.0)
-                    .unwrap();
+            let mut spec = RunSpec::paper(
+                ControllerKind::Diarc,
+                Trajectory::paper_sine(),
+                plant.clone(),
+                60.0,
+            )
+            .unwrap();
             spec.nominal.clone_from(&nominal);
             let link = BuiltinRig::new(&spec.plant, spec.sync_period_s);
             link.handle()
@@ -47,9 +51,20 @@ fn main() {
             let three = |v: [f64; 3]| format!("{:.3}, {:.3}, {:.3}", v[0], v[1], v[2]);
             println!(
                 "| {}{} | {} | {:.4}, {:.4} | {:.4}, {:.4} | {:.4}, {:.4} | {} | {} | {} |",
-                std::path::Path::new(plant_path).file_stem().unwrap().to_string_lossy(),
-                if nominal.is_some() { ", calibrated" } else { "" },
-                if per_period { "per period" } else { "every tick" },
+                std::path::Path::new(plant_path)
+                    .file_stem()
+                    .unwrap()
+                    .to_string_lossy(),
+                if nominal.is_some() {
+                    ", calibrated"
+                } else {
+                    ""
+                },
+                if per_period {
+                    "per period"
+                } else {
+                    "every tick"
+                },
                 i.l2_e_deg[0],
                 i.l2_e_deg[1],
                 i.e_m_deg[0],
@@ -68,7 +83,10 @@ fn main() {
     ))
     .unwrap();
     let freqs = [0.25, 0.5, 1.0, 2.0, 3.0, 5.0, 7.0, 10.0, 15.0];
-    println!("| duty | ṗ_dc | gain at {} Hz | −3 dB at |", freqs.map(|f| f.to_string()).join(", "));
+    println!(
+        "| duty | ṗ_dc | gain at {} Hz | −3 dB at |",
+        freqs.map(|f| f.to_string()).join(", ")
+    );
     println!("|---|---|---|---|");
     for per_period in [false, true] {
         for feedforward in [true, false] {
@@ -76,24 +94,35 @@ fn main() {
                 .iter()
                 .map(|&f| pressure_gain(&plant, per_period, feedforward, f))
                 .collect();
-            let corner = gains
-                .iter()
-                .position(|g| *g < 0.5f64.sqrt())
-                .map_or(format!("> {} Hz", freqs[freqs.len() - 1]), |k| {
+            let corner = gains.iter().position(|g| *g < 0.5f64.sqrt()).map_or(
+                format!("> {} Hz", freqs[freqs.len() - 1]),
+                |k| {
                     if k == 0 {
                         format!("< {} Hz", freqs[0])
                     } else {
                         // Log-linear interpolation between the two frequencies around it.
                         let (g0, g1) = (gains[k - 1].ln(), gains[k].ln());
                         let s = (0.5f64.sqrt().ln() - g0) / (g1 - g0);
-                        format!("{:.2} Hz", (freqs[k - 1].ln() + s * (freqs[k].ln() - freqs[k - 1].ln())).exp())
+                        format!(
+                            "{:.2} Hz",
+                            (freqs[k - 1].ln() + s * (freqs[k].ln() - freqs[k - 1].ln())).exp()
+                        )
                     }
-                });
+                },
+            );
             println!(
                 "| {} | {} | {} | {corner} |",
-                if per_period { "per period" } else { "every tick" },
+                if per_period {
+                    "per period"
+                } else {
+                    "every tick"
+                },
                 if feedforward { "sent" } else { "0" },
-                gains.iter().map(|g| format!("{g:.3}")).collect::<Vec<_>>().join(", ")
+                gains
+                    .iter()
+                    .map(|g| format!("{g:.3}"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
             );
         }
     }
@@ -123,19 +152,29 @@ fn pressure_gain(plant: &PlantFile, per_period: bool, feedforward: bool, freq_hz
     let n = (6.0 / freq_hz / sync_s).round() as u64;
     let (mut c, mut s, mut count) = (0.0, 0.0, 0.0);
     for k in 0..hold + n {
-        let t = if k < hold { 0.0 } else { (k - hold) as f64 * sync_s };
+        let t = if k < hold {
+            0.0
+        } else {
+            (k - hold) as f64 * sync_s
+        };
         let on = k >= hold;
         let mut sample = None;
         session
             .cycle_with(|_, samples| {
                 sample = Some(f64::from(samples[0].pressure_pa));
                 let p_d = p0 + if on { amp * (w * t).sin() } else { 0.0 };
-                let p_dot = if on && feedforward { amp * w * (w * t).cos() } else { 0.0 };
-                Some([PressureSetpoint {
-                    p_d_pa: p_d,
-                    p_dot_dc_pa_s: p_dot,
-                    coupling_m3_s: 0.0,
-                }; 3])
+                let p_dot = if on && feedforward {
+                    amp * w * (w * t).cos()
+                } else {
+                    0.0
+                };
+                Some(
+                    [PressureSetpoint {
+                        p_d_pa: p_d,
+                        p_dot_dc_pa_s: p_dot,
+                        coupling_m3_s: 0.0,
+                    }; 3],
+                )
             })
             .unwrap();
         // The sample of cycle k answers the SYNC sent with the setpoint of k − 1.

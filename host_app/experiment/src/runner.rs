@@ -22,7 +22,9 @@ use pamrig_session::{
 };
 use pamrig_timing::pacing::SyncTimingReport;
 
-use crate::stepper::{BetaSummary, Log, Nominal, Settle, Stepper, bus_status, foreign_by_name};
+use crate::stepper::{
+    AppliedDuty, BetaSummary, Log, Nominal, Settle, Stepper, bus_status, foreign_by_name,
+};
 
 /// What to run.
 #[derive(Clone, Debug)]
@@ -115,6 +117,9 @@ pub struct RunResult {
     pub controller: ControllerKind,
     /// Table I indexes over the run, measured posture against the reference.
     pub indexes: Indexes,
+    /// L2[u], L2[Δu] and c_u of the duty the valves applied (the built-in
+    /// rig only; the indexes' own are of the duty command the samples carry).
+    pub applied_duty: Option<AppliedDuty>,
     /// Highest chamber pressure of the truth plant seen at any SYNC, Pa gauge.
     pub max_pressure_pa: f64,
     /// The same over the trajectory only (the boot and the hold left out), Pa gauge.
@@ -379,6 +384,7 @@ pub fn run_until(
     Ok(RunResult {
         controller: spec.controller,
         indexes: stepper.indexes(),
+        applied_duty: stepper.applied_duty_indexes(),
         max_pressure_pa,
         max_pressure_trajectory_pa,
         warnings,
@@ -513,6 +519,9 @@ impl RunResult {
             "l2_e_deg": i.l2_e_deg, "e_m_deg": i.e_m_deg,
             "e_m_after_start_deg": i.e_m_after_start_deg, "e_f_deg": i.e_f_deg,
             "l2_u": i.l2_u, "l2_du": i.l2_du, "c_u": i.c_u,
+            "l2_u_applied": self.applied_duty.map(|a| a.l2_u),
+            "l2_du_applied": self.applied_duty.map(|a| a.l2_du),
+            "c_u_applied": self.applied_duty.map(|a| a.c_u),
             "max_pressure_pa": self.max_pressure_pa,
             "max_pressure_trajectory_pa": self.max_pressure_trajectory_pa,
             "warnings": self.warnings,
@@ -568,6 +577,20 @@ impl RunResult {
             s += &format!("warning: {w}\n");
         }
         s += &self.indexes.table();
+        if let Some(a) = &self.applied_duty {
+            s += &format!(
+                "c_u of the applied duty {:.3}, {:.3}, {:.3} (L2[u] {:.3}, {:.3}, {:.3}; L2[Δu] {:.4}, {:.4}, {:.4})\n",
+                a.c_u[0],
+                a.c_u[1],
+                a.c_u[2],
+                a.l2_u[0],
+                a.l2_u[1],
+                a.l2_u[2],
+                a.l2_du[0],
+                a.l2_du[1],
+                a.l2_du[2]
+            );
+        }
         if let Some(t) = &self.sync_timing {
             s += &format!("{}\n", t.summary());
         }

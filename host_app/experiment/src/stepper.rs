@@ -276,6 +276,8 @@ pub struct Stepper {
     k: u64,
     counted: u64,
     indexes: IndexAccumulator,
+    /// The same over the duty the valves apply (the built-in rig's PWM).
+    applied: IndexAccumulator,
     recent_beta: VecDeque<[f64; 8]>,
     final_samples: usize,
     /// The simulated rig behind the session, for the recording's node estimates.
@@ -305,6 +307,7 @@ impl Stepper {
             counted: 0,
             indexes: IndexAccumulator::new(period_s, trajectory.period_s())
                 .with_start_window(trajectory.start_ramp_s()),
+            applied: IndexAccumulator::new(period_s, trajectory.period_s()),
             recent_beta: VecDeque::new(),
             final_samples: trajectory
                 .period_s()
@@ -393,6 +396,20 @@ impl Stepper {
         self.indexes.finish()
     }
 
+    /// L2[u], L2[Δu] and c_u of the duty the valves applied (each PWM
+    /// period's, after the minimum pulse, the carry and the delay
+    /// compensation), sampled at every SYNC like the command's: only on
+    /// the built-in rig, whose nodes the stepper can see (`None` on a bus).
+    pub fn applied_duty_indexes(&self) -> Option<AppliedDuty> {
+        self.sim.as_ref()?;
+        let i = self.applied.finish();
+        Some(AppliedDuty {
+            l2_u: i.l2_u,
+            l2_du: i.l2_du,
+            c_u: i.c_u,
+        })
+    }
+
     /// One cycle: the hold or the trajectory, the controller, the indexes,
     /// and the recording to `log` if given. The clocks move only while the
     /// session runs.
@@ -422,6 +439,11 @@ impl Stepper {
                 .map(|s| s.map_or(f64::NAN, |s| f64::from(s.duty_cmd)));
             if !settling {
                 self.indexes.push([out.z1.x, out.z1.y], duty);
+                if let Some(sim) = &self.sim {
+                    let applied =
+                        sim.with(|rig| rig.nodes().each_ref().map(|n| f64::from(n.applied_duty())));
+                    self.applied.push([out.z1.x, out.z1.y], applied);
+                }
                 self.counted += 1;
                 if self.recent_beta.len() == self.final_samples {
                     self.recent_beta.pop_front();
@@ -484,6 +506,17 @@ impl Stepper {
             least_squares: estimator.least_squares_beta().into(),
         }
     }
+}
+
+/// Table I's duty indexes over the duty the valves applied.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AppliedDuty {
+    /// L2[u].
+    pub l2_u: [f64; 3],
+    /// L2[Δu].
+    pub l2_du: [f64; 3],
+    /// c_u = L2[Δu] / L2[u].
+    pub c_u: [f64; 3],
 }
 
 /// β̂_t at the end of a run (DIARC's estimate, or DARC's gradient law's).
