@@ -713,7 +713,8 @@ mod tests {
     #[test]
     fn lookups_tell_unknown_objects_from_unknown_subindexes() {
         assert_eq!(find(0x2000, 1).map(|e| e.key), Ok(Key::K3));
-        assert_eq!(find(0x2000, 6), Err(AbortCode::NO_SUBINDEX));
+        assert_eq!(find(0x2000, 6).map(|e| e.key), Ok(Key::DutyPerPeriod));
+        assert_eq!(find(0x2000, 7), Err(AbortCode::NO_SUBINDEX));
         assert_eq!(find(0x1008, 1), Err(AbortCode::NO_SUBINDEX));
         assert_eq!(find(0x2006, 0), Err(AbortCode::NO_OBJECT));
         assert_eq!(find(0x0000, 0), Err(AbortCode::NO_OBJECT));

@@ -65,6 +65,7 @@ impl TrajectoryForm {
     /// The trajectory, checked against the rig's `workspace`; the error
     /// names the field or the limit.
     pub fn trajectory(&self, workspace: &Workspace) -> Result<Trajectory, String> {
+        self.check_fields()?;
         let rad = |d: [f64; 2]| d.map(f64::to_radians);
         let t = match self.kind {
             TrajectoryKind::Sine => Trajectory::Sine {
@@ -87,6 +88,42 @@ impl TrajectoryForm {
         t.validate()?;
         workspace.check(&t).map_err(|e| e.to_string())?;
         Ok(t)
+    }
+}
+
+impl TrajectoryForm {
+    /// The form's own fields, named as the form labels them ("period, s"),
+    /// before the trajectory's checks (which name its keys in radians).
+    fn check_fields(&self) -> Result<(), String> {
+        let positive = |label: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(format!("{label} = {v}: must be a positive number of seconds"))
+            }
+        };
+        let finite = |label: &str, v: [f64; 2]| {
+            if v.iter().all(|x| x.is_finite()) {
+                Ok(())
+            } else {
+                Err(format!(
+                    "{label} = {}, {}: must be numbers of degrees",
+                    v[0], v[1]
+                ))
+            }
+        };
+        match self.kind {
+            TrajectoryKind::Sine => {
+                finite("amplitude, °", self.amplitude_deg)?;
+                positive("period, s", self.period_s)
+            }
+            TrajectoryKind::Step => {
+                finite("target, °", self.target_deg)?;
+                positive("duration, s", self.step_duration_s)
+            }
+            TrajectoryKind::Hold => finite("target, °", self.target_deg),
+            TrajectoryKind::Varying => Ok(()),
+        }
     }
 }
 
@@ -162,7 +199,21 @@ mod tests {
             ..TrajectoryForm::default()
         };
         let ws = workspace();
-        assert!(form.trajectory(&ws).unwrap_err().contains("period_s"));
+        let why = form.trajectory(&ws).unwrap_err();
+        assert!(why.starts_with("period, s = 0: "), "{why}");
+        let form = TrajectoryForm {
+            kind: TrajectoryKind::Step,
+            step_duration_s: -1.0,
+            ..TrajectoryForm::default()
+        };
+        let why = form.trajectory(&ws).unwrap_err();
+        assert!(why.starts_with("duration, s = -1: "), "{why}");
+        let form = TrajectoryForm {
+            amplitude_deg: [f64::NAN, 1.0],
+            ..TrajectoryForm::default()
+        };
+        let why = form.trajectory(&ws).unwrap_err();
+        assert!(why.starts_with("amplitude, ° = NaN, 1: "), "{why}");
         let form = TrajectoryForm {
             amplitude_deg: [3.0, 20.0],
             ..TrajectoryForm::default()
