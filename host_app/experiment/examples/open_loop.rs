@@ -34,15 +34,18 @@
 use std::error::Error;
 use std::path::{Path, PathBuf};
 
-use pamrig_report::figures::{COLORS, X_TICKS, Y_TICKS, ensure_font, legend, range, tick_step};
-use pamrig_report::ticks::tick_label;
+use pamrig_report::figures::{
+    COLORS, LABEL_PX, LegendEntry, LegendLayout, Mark, TITLE_PX, X_TICKS, Y_TICKS, axis,
+    draw_legend, ensure_font, legend_width, range,
+};
+use pamrig_report::ticks::{Ticks, tick_label};
 use pamrig_sim::{Plant, PlantFile, ValveCommand};
 use plotters::prelude::*;
 
 type Result<T> = std::result::Result<T, Box<dyn Error>>;
 
 /// Figure size, px.
-const SIZE_PX: (u32, u32) = (800, 500);
+const SIZE_PX: (u32, u32) = (1000, 560);
 /// 1 bar, Pa.
 const BAR: f64 = 1.0e5;
 
@@ -86,7 +89,15 @@ struct Panel {
 fn plot(path: &Path, title: &str, x_desc: &str, panels: &[Panel]) -> Result<()> {
     let root = BitMapBackend::new(path, SIZE_PX).into_drawing_area();
     root.fill(&WHITE)?;
-    let root = root.titled(title, ("sans-serif", 20))?;
+    let root = root.titled(title, ("sans-serif", TITLE_PX))?;
+    // One legend column beside every panel, so that their x axes line up.
+    let legend_w = legend_width(
+        &root,
+        panels
+            .iter()
+            .flat_map(|p| p.lines.iter().map(|l| l.name.as_str())),
+        LABEL_PX,
+    );
     let areas = root.split_evenly((panels.len(), 1));
     let (x0, x1) = range(
         panels
@@ -94,6 +105,7 @@ fn plot(path: &Path, title: &str, x_desc: &str, panels: &[Panel]) -> Result<()> 
             .flat_map(|p| &p.lines)
             .flat_map(|l| l.points.iter().map(|p| p.0)),
     );
+    let x_ticks = Ticks::of((x0, x1), X_TICKS);
     for (area, panel) in areas.iter().zip(panels) {
         let (y0, y1) = range(
             panel
@@ -101,36 +113,46 @@ fn plot(path: &Path, title: &str, x_desc: &str, panels: &[Panel]) -> Result<()> 
                 .iter()
                 .flat_map(|l| l.points.iter().map(|p| p.1)),
         );
-        let (x_step, y_step) = (tick_step((x0, x1), X_TICKS), tick_step((y0, y1), Y_TICKS));
-        let mut chart = ChartBuilder::on(area)
+        let y_ticks = Ticks::of((y0, y1), Y_TICKS);
+        let width = area.dim_in_pixel().0;
+        let (plot_area, legend_area) =
+            area.split_horizontally(width.saturating_sub(legend_w) as i32);
+        let mut chart = ChartBuilder::on(&plot_area)
             .margin(8)
-            .x_label_area_size(36)
-            .y_label_area_size(64)
-            .build_cartesian_2d(x0..x1, y0..y1)?;
+            .x_label_area_size(40)
+            .y_label_area_size(72)
+            .build_cartesian_2d(axis((x0, x1), &x_ticks), axis((y0, y1), &y_ticks))?;
         chart
             .configure_mesh()
             .x_desc(x_desc)
             .y_desc(panel.y_desc)
-            .x_labels(X_TICKS)
-            .y_labels(Y_TICKS)
-            .x_label_formatter(&|x| tick_label(*x, x_step, (x0, x1)))
-            .y_label_formatter(&|y| tick_label(*y, y_step, (y0, y1)))
-            .label_style(("sans-serif", 13))
+            .x_label_formatter(&|x| tick_label(*x, x_ticks.step, (x0, x1)))
+            .y_label_formatter(&|y| tick_label(*y, y_ticks.step, (y0, y1)))
+            .label_style(("sans-serif", LABEL_PX))
+            .axis_desc_style(("sans-serif", LABEL_PX))
             .light_line_style(WHITE.mix(0.0))
             .draw()?;
+        let mut entries = Vec::with_capacity(panel.lines.len());
         for (l, &c) in panel.lines.iter().zip(&panel.colors) {
             let color = COLORS[c % COLORS.len()];
             let style = color.stroke_width(if l.dashed { 2 } else { 1 });
-            let drawn = if l.dashed {
-                chart.draw_series(DashedLineSeries::new(l.points.iter().copied(), 6, 4, style))?
+            if l.dashed {
+                chart.draw_series(DashedLineSeries::new(l.points.iter().copied(), 6, 4, style))?;
             } else {
-                chart.draw_series(LineSeries::new(l.points.iter().copied(), style))?
-            };
-            drawn
-                .label(l.name.as_str())
-                .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], color));
+                chart.draw_series(LineSeries::new(l.points.iter().copied(), style))?;
+            }
+            entries.push(LegendEntry {
+                name: l.name.clone(),
+                color,
+                mark: if l.dashed { Mark::Dashed } else { Mark::Line },
+            });
         }
-        legend(&mut chart, 13)?;
+        draw_legend(
+            &legend_area.margin(8, 0, 0, 0),
+            &entries,
+            LABEL_PX,
+            LegendLayout::Column,
+        )?;
     }
     root.present()?;
     Ok(())

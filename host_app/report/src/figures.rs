@@ -4,11 +4,15 @@ use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 use plotters::coord::Shift;
+use plotters::coord::ranged1d::Ranged;
 use plotters::coord::types::RangedCoordf64;
+use plotters::element::DashedPathElement;
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use std::collections::{BTreeMap, HashMap};
 
+use crate::ticks::{Ticks, tick_label};
 use crate::{Recording, ReportError};
 use pamrig_control::parameters::{BETA_NAMES, BETA_UNITS};
 
@@ -34,11 +38,191 @@ pub const BUILTIN_FONT: &[u8] = epaint_default_fonts::UBUNTU_LIGHT;
 pub const Y_TICKS: usize = 11;
 /// Most tick labels on the x axis.
 pub const X_TICKS: usize = 10;
+/// A figure's title, in plotters' font size (its SVG writes a size 1.24
+/// times smaller: 19 px).
+pub const TITLE_PX: u32 = 24;
+/// Tick labels, axis names and legends, in plotters' font size (12 px in
+/// the SVG).
+pub const LABEL_PX: u32 = 15;
+
+/// The colour of a desired (reference) trace drawn against an actual one
+/// in `actual`: the same hue, halfway to white, and dashed where drawn. The
+/// GUI follows the same rule.
+pub fn desired_color(actual: RGBColor) -> RGBColor {
+    let RGBColor(r, g, b) = actual;
+    let half = |c: u8| ((u16::from(c) + 255) / 2) as u8;
+    RGBColor(half(r), half(g), half(b))
+}
+
+/// A linear axis whose ticks are the [`crate::ticks::Ticks`] given, not
+/// plotters' own (which can leave a small range with the one tick "0").
+pub struct TickedAxis {
+    inner: RangedCoordf64,
+    ticks: Vec<f64>,
+}
+
+/// The axis over `range` with `ticks`, for `build_cartesian_2d`; label it
+/// with [`crate::ticks::tick_label`] and the ticks' step.
+pub fn axis(range: (f64, f64), ticks: &crate::ticks::Ticks) -> TickedAxis {
+    TickedAxis {
+        inner: (range.0..range.1).into(),
+        ticks: ticks.values.clone(),
+    }
+}
+
+impl Ranged for TickedAxis {
+    type FormatOption = plotters::coord::ranged1d::DefaultFormatting;
+    type ValueType = f64;
+
+    fn map(&self, value: &f64, limit: (i32, i32)) -> i32 {
+        self.inner.map(value, limit)
+    }
+
+    /// The ticks, for the labels and for the (light) grid lines alike.
+    fn key_points<Hint: plotters::coord::ranged1d::KeyPointHint>(&self, hint: Hint) -> Vec<f64> {
+        if hint.weight().allow_light_points() {
+            Vec::new()
+        } else {
+            self.ticks.clone()
+        }
+    }
+
+    fn range(&self) -> std::ops::Range<f64> {
+        self.inner.range()
+    }
+}
+
+/// How a legend entry shows its series.
+#[derive(Clone, Copy, Debug)]
+pub enum Mark {
+    /// A solid line.
+    Line,
+    /// A dashed line.
+    Dashed,
+    /// A filled dot.
+    Dot,
+    /// A filled box (a histogram's bar).
+    Bar,
+}
+
+/// One entry of a legend.
+#[derive(Clone, Debug)]
+pub struct LegendEntry {
+    /// The series' name.
+    pub name: String,
+    /// Its colour.
+    pub color: RGBColor,
+    /// How it is drawn.
+    pub mark: Mark,
+}
+
+/// How a legend lays out its entries.
+#[derive(Clone, Copy, Debug)]
+pub enum LegendLayout {
+    /// One entry a line, in a column beside the plot.
+    Column,
+    /// The entries side by side, in a row above or below the plot.
+    Row,
+}
+
+/// A rectangle of the figure, px: (left, top) and (right, bottom).
+pub type PixelRect = ((i32, i32), (i32, i32));
+
+const SAMPLE_PX: i32 = 28;
+const LEGEND_PAD_PX: i32 = 8;
+
+/// The width a [`LegendLayout::Column`] of these names takes, px, box and
+/// margin included; 0 for no names.
+pub fn legend_width<'a, DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    names: impl Iterator<Item = &'a str>,
+    font_px: u32,
+) -> u32 {
+    let font = TextStyle::from(("sans-serif", font_px).into_font());
+    names
+        .map(|n| {
+            area.estimate_text_size(n, &font)
+                .map_or(8 * n.len() as u32, |s| s.0)
+        })
+        .max()
+        .map_or(0, |w| w + (SAMPLE_PX + 4 * LEGEND_PAD_PX) as u32)
+}
+
+/// Draws a legend into `area` (an area of its own, outside every plot's
+/// data), in a white box with a border, its labels `font_px` high; returns
+/// the box in the figure's pixels, `None` if there are no entries.
+pub fn draw_legend<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    entries: &[LegendEntry],
+    font_px: u32,
+    layout: LegendLayout,
+) -> Result<Option<PixelRect>, DrawingAreaErrorKind<DB::ErrorType>> {
+    if entries.is_empty() {
+        return Ok(None);
+    }
+    let font = TextStyle::from(("sans-serif", font_px).into_font())
+        .pos(Pos::new(HPos::Left, VPos::Center));
+    let line_px = font_px as i32 + 6;
+    let text_w = |n: &str| {
+        area.estimate_text_size(n, &font)
+            .map_or(8 * n.len() as i32, |s| s.0 as i32)
+    };
+    // Each entry's place inside the box: (x, y) of its sample's left middle.
+    let mut places = Vec::with_capacity(entries.len());
+    let (mut x, mut y) = (LEGEND_PAD_PX, LEGEND_PAD_PX + line_px / 2);
+    let mut right = 0;
+    for e in entries {
+        places.push((x, y));
+        let end = x + SAMPLE_PX + 6 + text_w(&e.name);
+        right = right.max(end);
+        match layout {
+            LegendLayout::Column => y += line_px,
+            LegendLayout::Row => x = end + 2 * LEGEND_PAD_PX,
+        }
+    }
+    let bottom = match layout {
+        LegendLayout::Column => y - line_px / 2 + LEGEND_PAD_PX,
+        LegendLayout::Row => line_px + 2 * LEGEND_PAD_PX,
+    };
+    let (x0, y0) = (LEGEND_PAD_PX, 0);
+    let boxed = ((x0, y0), (x0 + right + LEGEND_PAD_PX, y0 + bottom));
+    area.draw(&Rectangle::new([boxed.0, boxed.1], WHITE.filled()))?;
+    area.draw(&Rectangle::new([boxed.0, boxed.1], BLACK.stroke_width(1)))?;
+    for (e, (px, py)) in entries.iter().zip(places) {
+        let (px, py) = (px + x0, py + y0);
+        let sample = [(px, py), (px + SAMPLE_PX, py)];
+        match e.mark {
+            Mark::Line => area.draw(&PathElement::new(sample, e.color.stroke_width(2)))?,
+            Mark::Dashed => area.draw(&DashedPathElement::new(
+                sample,
+                6,
+                4,
+                e.color.stroke_width(2),
+            ))?,
+            Mark::Dot => area.draw(&Circle::new((px + SAMPLE_PX / 2, py), 4, e.color.filled()))?,
+            Mark::Bar => area.draw(&Rectangle::new(
+                [(px, py - 5), (px + SAMPLE_PX, py + 5)],
+                e.color.filled(),
+            ))?,
+        }
+        area.draw(&Text::new(
+            e.name.clone(),
+            (px + SAMPLE_PX + 6, py),
+            font.clone(),
+        ))?;
+    }
+    let (bx, by) = area.get_base_pixel();
+    Ok(Some((
+        (boxed.0.0 + bx, boxed.0.1 + by),
+        (boxed.1.0 + bx, boxed.1.1 + by),
+    )))
+}
 
 pub(super) struct Series {
     pub(super) name: String,
     points: Vec<(f64, f64)>,
-    dashed: bool,
+    pub(super) dashed: bool,
+    pub(super) color: RGBColor,
 }
 
 pub(super) struct Panel {
@@ -75,7 +259,13 @@ pub fn ensure_font(font: Option<&Path>) -> Result<(), ReportError> {
         .map_err(ReportError::Font)
 }
 
-fn series(name: &str, points: impl Iterator<Item = (f64, f64)>, dashed: bool) -> Series {
+/// A series in `color`, dashed or solid.
+fn series(
+    name: &str,
+    points: impl Iterator<Item = (f64, f64)>,
+    dashed: bool,
+    color: RGBColor,
+) -> Series {
     let points: Vec<_> = points
         .filter(|(x, y)| x.is_finite() && y.is_finite())
         .collect();
@@ -84,6 +274,7 @@ fn series(name: &str, points: impl Iterator<Item = (f64, f64)>, dashed: bool) ->
         name: name.to_owned(),
         points: points.into_iter().step_by(stride).collect(),
         dashed,
+        color,
     }
 }
 
@@ -107,11 +298,13 @@ pub(super) fn build(rec: &Recording) -> Vec<Figure> {
                         "desired",
                         post.iter().map(|p| (p.t_s, deg(p.theta_d_rad[k]))),
                         true,
+                        desired_color(COLORS[0]),
                     ),
                     series(
                         "actual",
                         post.iter().map(|p| (p.t_s, deg(p.theta_rad[k]))),
                         false,
+                        COLORS[0],
                     ),
                 ],
             )
@@ -125,6 +318,7 @@ pub(super) fn build(rec: &Recording) -> Vec<Figure> {
                     "tracking error",
                     post.iter().map(|p| (p.t_s, deg(p.e_rad[k]))),
                     false,
+                    COLORS[0],
                 )],
             )
         })
@@ -139,6 +333,7 @@ pub(super) fn build(rec: &Recording) -> Vec<Figure> {
                         &format!("dc1 {}", ["x", "y"][k]),
                         est.iter().map(|e| (e.t_s, e.dc1[k])),
                         false,
+                        COLORS[k],
                     )
                 })
                 .collect(),
@@ -152,6 +347,7 @@ pub(super) fn build(rec: &Recording) -> Vec<Figure> {
                         est.iter()
                             .filter_map(|e| e.dc2[k].map(|v| (e.t_s, v * 1e-3))),
                         false,
+                        COLORS[k],
                     )
                 })
                 .collect(),
@@ -182,14 +378,19 @@ pub(super) fn build(rec: &Recording) -> Vec<Figure> {
                 BETA_NAMES[k],
                 est.iter().map(|e| (e.t_s, e.beta_t[k] * factor)),
                 false,
+                COLORS[0],
             )];
-            for (name, b) in [("lower bound", &lower), ("upper bound", &upper)] {
+            for (i, (name, b)) in [("lower bound", &lower), ("upper bound", &upper)]
+                .into_iter()
+                .enumerate()
+            {
                 if let Some(b) = b {
                     let v = b[k] * factor;
                     lines.push(series(
                         name,
                         [(t_range.0, v), (t_range.1, v)].into_iter(),
                         true,
+                        COLORS[1 + i],
                     ));
                 }
             }
@@ -208,11 +409,13 @@ pub(super) fn build(rec: &Recording) -> Vec<Figure> {
                         "desired",
                         nodes.iter().map(|n| (node_t(n), n.nodes[k].p_d_pa * 1e-3)),
                         true,
+                        desired_color(COLORS[0]),
                     ),
                     series(
                         "measured",
                         nodes.iter().map(|n| (node_t(n), n.nodes[k].p_pa * 1e-3)),
                         false,
+                        COLORS[0],
                     ),
                 ],
             )
@@ -226,6 +429,7 @@ pub(super) fn build(rec: &Recording) -> Vec<Figure> {
                     "duty command",
                     nodes.iter().map(|n| (node_t(n), n.nodes[k].duty_cmd)),
                     false,
+                    COLORS[0],
                 )],
             )
         })
@@ -289,48 +493,43 @@ pub fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
-/// The step between the ticks plotters puts on `range` with at most
-/// `max_ticks` of them: the labels' precision follows it.
-pub fn tick_step(range: (f64, f64), max_ticks: usize) -> f64 {
-    let ticks = RangedCoordf64::from(range.0..range.1).key_points(max_ticks);
-    match ticks.as_slice() {
-        [a, b, ..] => b - a,
-        _ => range.1 - range.0,
-    }
+/// Where a drawn panel's parts are, and what its axes read: what the
+/// tests check of a figure.
+#[derive(Clone, Debug)]
+pub struct PanelLayout {
+    /// The data area (inside the axes), px.
+    pub data: PixelRect,
+    /// The legend's box, px, if the panel has one.
+    pub legend: Option<PixelRect>,
+    /// The x axis' tick labels.
+    pub x_ticks: Vec<String>,
+    /// The y axis' tick labels.
+    pub y_ticks: Vec<String>,
 }
 
-/// The tick labels plotters draws on `range` with at most `max_ticks` of them.
-#[cfg(test)]
-pub(super) fn tick_labels(range: (f64, f64), max_ticks: usize) -> Vec<String> {
-    let step = tick_step(range, max_ticks);
-    RangedCoordf64::from(range.0..range.1)
-        .key_points(max_ticks)
-        .into_iter()
-        .map(|v| crate::ticks::tick_label(v, step, range))
-        .collect()
-}
-
-/// The series' legend in the upper right corner, in a white box, its
-/// labels `font_px` high: the same on every figure.
-pub fn legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
-    chart: &mut ChartContext<'a, DB, CT>,
-    font_px: u32,
-) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .label_font(("sans-serif", font_px))
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()
+/// The data area of a chart, px.
+pub fn data_rect<DB: DrawingBackend, CT: CoordTranslate>(
+    chart: &ChartContext<'_, DB, CT>,
+) -> PixelRect {
+    let (x, y) = chart.plotting_area().get_pixel_range();
+    ((x.start, y.start), (x.end, y.end))
 }
 
 fn draw<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     fig: &Figure,
-) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+) -> Result<Vec<PanelLayout>, DrawingAreaErrorKind<DB::ErrorType>> {
     root.fill(&WHITE)?;
-    let root = root.titled(fig.title, ("sans-serif", 24))?;
+    let root = root.titled(fig.title, ("sans-serif", TITLE_PX))?;
+    // One legend column for every panel, so that their time axes line up.
+    let legend_w = legend_width(
+        &root,
+        fig.panels
+            .iter()
+            .filter(|p| p.series.len() > 1)
+            .flat_map(|p| p.series.iter().map(|s| s.name.as_str())),
+        LABEL_PX,
+    );
     let areas = root.split_evenly(fig.grid);
     let all_x = || {
         fig.panels
@@ -339,6 +538,8 @@ fn draw<DB: DrawingBackend>(
             .flat_map(|s| s.points.iter().map(|p| p.0))
     };
     let (x0, x1) = range(all_x());
+    let x_ticks = Ticks::of((x0, x1), X_TICKS);
+    let mut layout = Vec::with_capacity(fig.panels.len());
     for (area, panel) in areas.iter().zip(&fig.panels) {
         let (y0, y1) = range(
             panel
@@ -346,43 +547,59 @@ fn draw<DB: DrawingBackend>(
                 .iter()
                 .flat_map(|s| s.points.iter().map(|p| p.1)),
         );
-        let (x_step, y_step) = (tick_step((x0, x1), X_TICKS), tick_step((y0, y1), Y_TICKS));
-        let mut chart = ChartBuilder::on(area)
+        let y_ticks = Ticks::of((y0, y1), Y_TICKS);
+        let width = area.dim_in_pixel().0;
+        let (plot_area, legend_area) =
+            area.split_horizontally(width.saturating_sub(legend_w) as i32);
+        let mut chart = ChartBuilder::on(&plot_area)
             .margin(8)
-            .x_label_area_size(30)
-            .y_label_area_size(70)
-            .build_cartesian_2d(x0..x1, y0..y1)?;
+            .x_label_area_size(36)
+            .y_label_area_size(80)
+            .build_cartesian_2d(axis((x0, x1), &x_ticks), axis((y0, y1), &y_ticks))?;
         chart
             .configure_mesh()
             .x_desc("t (s)")
             .y_desc(panel.y_label.as_str())
-            .x_labels(X_TICKS)
-            .y_labels(Y_TICKS)
-            .x_label_formatter(&|x| crate::ticks::tick_label(*x, x_step, (x0, x1)))
-            .y_label_formatter(&|y| crate::ticks::tick_label(*y, y_step, (y0, y1)))
-            .label_style(("sans-serif", 13))
+            .x_label_formatter(&|x| tick_label(*x, x_ticks.step, (x0, x1)))
+            .y_label_formatter(&|y| tick_label(*y, y_ticks.step, (y0, y1)))
+            .label_style(("sans-serif", LABEL_PX))
+            .axis_desc_style(("sans-serif", LABEL_PX))
             .light_line_style(WHITE.mix(0.0))
             .draw()?;
-        for (i, s) in panel.series.iter().enumerate() {
-            let color = COLORS[i % COLORS.len()];
-            let style = color.stroke_width(if s.dashed { 2 } else { 1 });
+        for s in &panel.series {
+            let style = s.color.stroke_width(if s.dashed { 2 } else { 1 });
             if s.dashed {
-                chart
-                    .draw_series(DashedLineSeries::new(s.points.iter().copied(), 6, 4, style))?
-                    .label(s.name.as_str())
-                    .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], color));
+                chart.draw_series(DashedLineSeries::new(s.points.iter().copied(), 6, 4, style))?;
             } else {
-                chart
-                    .draw_series(LineSeries::new(s.points.iter().copied(), style))?
-                    .label(s.name.as_str())
-                    .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], color));
+                chart.draw_series(LineSeries::new(s.points.iter().copied(), style))?;
             }
         }
-        if panel.series.len() > 1 {
-            legend(&mut chart, 13)?;
-        }
+        let legend = if panel.series.len() > 1 {
+            let entries: Vec<LegendEntry> = panel
+                .series
+                .iter()
+                .map(|s| LegendEntry {
+                    name: s.name.clone(),
+                    color: s.color,
+                    mark: if s.dashed { Mark::Dashed } else { Mark::Line },
+                })
+                .collect();
+            // Level with the top of the data area.
+            let top = data_rect(&chart).0.1 - area.get_base_pixel().1;
+            let legend_area = legend_area.margin(top.max(0) as u32, 0, 0, 0);
+            draw_legend(&legend_area, &entries, LABEL_PX, LegendLayout::Column)?
+        } else {
+            None
+        };
+        layout.push(PanelLayout {
+            data: data_rect(&chart),
+            legend,
+            x_ticks: x_ticks.labels((x0, x1)),
+            y_ticks: y_ticks.labels((y0, y1)),
+        });
     }
-    root.present()
+    root.present()?;
+    Ok(layout)
 }
 
 /// Draws every figure into `dir` as `NAME.png` and `NAME.svg`; returns the files.
@@ -493,10 +710,15 @@ fn draw_sync_histogram<DB: DrawingBackend>(
     let period_us = timing.map_or(2000.0, |t| t.period_us);
     let x_hi = hist.bins.last().map_or(10.0, |b| b.1).max(period_us * 1.5);
     let y_hi = hist.bins.iter().map(|b| b.2).max().unwrap_or(1) as f64 * 2.0;
-    let mut chart = ChartBuilder::on(&root)
+    // The legend in a row of its own under the axes.
+    let height = root.dim_in_pixel().1;
+    let legend_row_px = LABEL_PX + 40;
+    let (plot_area, legend_area) =
+        root.split_vertically(height.saturating_sub(legend_row_px) as i32);
+    let mut chart = ChartBuilder::on(&plot_area)
         .margin(16)
-        .x_label_area_size(40)
-        .y_label_area_size(70)
+        .x_label_area_size(44)
+        .y_label_area_size(80)
         .build_cartesian_2d((1.0..x_hi).log_scale(), (0.8..y_hi).log_scale())?;
     chart
         .configure_mesh()
@@ -504,31 +726,194 @@ fn draw_sync_histogram<DB: DrawingBackend>(
         .y_desc("SYNCs")
         .x_label_formatter(&|x| format!("{x:.0}"))
         .y_label_formatter(&|y| format!("{y:.0}"))
-        .label_style(("sans-serif", 13))
+        .label_style(("sans-serif", LABEL_PX))
+        .axis_desc_style(("sans-serif", LABEL_PX))
         .light_line_style(WHITE.mix(0.0))
         .draw()?;
     let bar = COLORS[0];
-    chart
-        .draw_series(
-            hist.bins
-                .iter()
-                .map(|&(lo, hi, n)| Rectangle::new([(lo, 0.8), (hi, n as f64)], bar.filled())),
-        )?
-        .label("SYNCs per bin (10 per decade)")
-        .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 20, y + 5)], bar.filled()));
+    chart.draw_series(
+        hist.bins
+            .iter()
+            .map(|&(lo, hi, n)| Rectangle::new([(lo, 0.8), (hi, n as f64)], bar.filled())),
+    )?;
     let red = COLORS[1];
-    chart
-        .draw_series(DashedLineSeries::new(
-            [(period_us, 0.8), (period_us, y_hi)],
-            6,
-            4,
-            red.stroke_width(2),
-        ))?
-        .label(format!(
-            "one period ({:.1} ms): later, a slot passes without SYNC",
-            period_us * 1e-3
-        ))
-        .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], red));
-    legend(&mut chart, 13)?;
+    chart.draw_series(DashedLineSeries::new(
+        [(period_us, 0.8), (period_us, y_hi)],
+        6,
+        4,
+        red.stroke_width(2),
+    ))?;
+    let entries = [
+        LegendEntry {
+            name: "SYNCs per bin (10 per decade)".to_owned(),
+            color: bar,
+            mark: Mark::Bar,
+        },
+        LegendEntry {
+            name: format!(
+                "one period ({:.1} ms): later, a slot passes without SYNC",
+                period_us * 1e-3
+            ),
+            color: red,
+            mark: Mark::Dashed,
+        },
+    ];
+    draw_legend(
+        &legend_area.margin(0, 0, 80, 0),
+        &entries,
+        LABEL_PX,
+        LegendLayout::Row,
+    )?;
     root.present()
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+
+    use super::*;
+    use pamrig_record::{Estimates, Posture};
+
+    /// A recording whose θ and θ_d swing by `amp_deg` around `centre_deg`
+    /// over `t_span_s`, and whose β̂ and d̂ move by `amp` (in their units).
+    fn recording(t_span_s: f64, centre_deg: f64, amp_deg: f64) -> Recording {
+        let mut rec = Recording::default();
+        for c in 0..200u64 {
+            let t_s = c as f64 / 199.0 * t_span_s;
+            let s = (c as f64 * 0.1).sin();
+            let th = |phase: f64| (centre_deg + amp_deg * (s + phase)).to_radians();
+            rec.posture.push(Posture {
+                cycle: c,
+                t_s,
+                counted: true,
+                theta_rad: [th(0.0), th(0.1)],
+                theta_d_rad: [th(0.05), th(0.15)],
+                e_rad: [th(0.0) - th(0.05), th(0.1) - th(0.15)],
+                z2: [0.0; 2],
+            });
+            rec.estimates.push(Estimates {
+                cycle: c,
+                t_s,
+                dc1: [centre_deg + amp_deg * s, -amp_deg * s],
+                dc2: [Some(1e3 * amp_deg * s), None, Some(0.0)],
+                beta_t: [centre_deg + amp_deg * s; 8],
+                beta_p: None,
+            });
+        }
+        rec
+    }
+
+    fn disjoint(a: PixelRect, b: PixelRect) -> bool {
+        a.1.0 <= b.0.0 || b.1.0 <= a.0.0 || a.1.1 <= b.0.1 || b.1.1 <= a.0.1
+    }
+
+    /// Every `font-size` an SVG's text is written in, px.
+    fn font_sizes(svg: &str) -> Vec<f64> {
+        svg.split("font-size=\"")
+            .skip(1)
+            .map(|rest| rest.split('"').next().unwrap().parse().unwrap())
+            .collect()
+    }
+
+    /// Every figure over time spans and value ranges from 10⁻⁹ to 10⁶:
+    /// at least three ticks on each axis of each panel, each label written
+    /// in the SVG; every text at least 12 px; a legend outside the data.
+    #[test]
+    fn every_panel_has_ticks_a_readable_title_and_its_legend_beside_the_data() {
+        ensure_font(None).unwrap();
+        let mut checked = 0;
+        for (t_span_s, centre, amp) in [
+            (60.0, 0.0, 3.0),
+            (1e-6, 1.0, 1e-9),
+            (2.0, -0.01, 0.39),
+            (1e5, 1e6, 2e5),
+            (15.0, 5.0, 1e-3),
+        ] {
+            let rec = recording(t_span_s, centre, amp);
+            for fig in build(&rec) {
+                let mut svg = String::new();
+                let layout = draw(
+                    &SVGBackend::with_string(&mut svg, SIZE_PX).into_drawing_area(),
+                    &fig,
+                )
+                .unwrap();
+                let what = format!("{} over {t_span_s} s at {centre} ± {amp}", fig.title);
+                assert!(svg.contains(fig.title), "{what}");
+                let sizes = font_sizes(&svg);
+                assert!(
+                    !sizes.is_empty() && sizes.iter().all(|s| *s >= 12.0),
+                    "{what}: {sizes:?}"
+                );
+                assert_eq!(layout.len(), fig.panels.len(), "{what}");
+                for (l, panel) in layout.iter().zip(&fig.panels) {
+                    assert!(l.x_ticks.len() >= 3, "{what}: x {:?}", l.x_ticks);
+                    assert!(l.y_ticks.len() >= 3, "{what}: y {:?}", l.y_ticks);
+                    for label in l.x_ticks.iter().chain(&l.y_ticks) {
+                        assert!(
+                            svg.contains(&format!(">\n{label}\n</text>")),
+                            "{what}: {label} not drawn"
+                        );
+                    }
+                    match l.legend {
+                        Some(box_px) => assert!(disjoint(box_px, l.data), "{what}: {l:?}"),
+                        None => assert!(panel.series.len() <= 1, "{what}: no legend"),
+                    }
+                    checked += 1;
+                }
+            }
+        }
+        assert!(checked > 50, "{checked}");
+    }
+
+    /// A desired trace and its actual one never share a colour, in the
+    /// figure and in the SVG drawn.
+    #[test]
+    fn desired_and_actual_traces_differ_in_colour_and_dash() {
+        ensure_font(None).unwrap();
+        let rec = recording(60.0, 0.0, 3.0);
+        let mut pairs = 0;
+        for fig in build(&rec) {
+            let mut svg = String::new();
+            draw(
+                &SVGBackend::with_string(&mut svg, SIZE_PX).into_drawing_area(),
+                &fig,
+            )
+            .unwrap();
+            for panel in &fig.panels {
+                let desired = panel.series.iter().find(|s| s.name == "desired");
+                let actual = panel
+                    .series
+                    .iter()
+                    .find(|s| s.name == "actual" || s.name == "measured");
+                if let (Some(d), Some(a)) = (desired, actual) {
+                    assert_ne!(d.color, a.color, "{}", fig.title);
+                    assert!(d.dashed && !a.dashed, "{}", fig.title);
+                    for c in [d.color, a.color] {
+                        let hex = format!("#{:02X}{:02X}{:02X}", c.0, c.1, c.2);
+                        assert!(svg.contains(&hex), "{}: {hex} not drawn", fig.title);
+                    }
+                    pairs += 1;
+                }
+            }
+        }
+        // Tracking θx, θy; the pressures' three are empty here but paired.
+        assert_eq!(pairs, 5);
+    }
+
+    /// The SYNC histogram: its legend in a row below the axes, not on the bars.
+    #[test]
+    fn the_sync_histogram_writes_no_text_under_12_px() {
+        ensure_font(None).unwrap();
+        let hist = SyncHistogram::of(&[3.0, 12.0, 40.0, 2500.0]);
+        let mut svg = String::new();
+        draw_sync_histogram(
+            &SVGBackend::with_string(&mut svg, SIZE_PX).into_drawing_area(),
+            &hist,
+            None,
+        )
+        .unwrap();
+        let sizes = font_sizes(&svg);
+        assert!(sizes.iter().all(|s| *s >= 12.0), "{sizes:?}");
+        assert!(svg.contains("SYNCs per bin"));
+    }
 }

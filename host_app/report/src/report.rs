@@ -481,7 +481,7 @@ mod tests {
     #![allow(clippy::unwrap_used)]
 
     use super::Recording;
-    use crate::figures::{BUILTIN_FONT, build, range, tick_labels};
+    use crate::figures::{BUILTIN_FONT, build, range};
     use pamrig_record::Posture;
 
     fn posture(cycle: u64, t_s: f64, counted: bool) -> Posture {
@@ -603,7 +603,7 @@ mod tests {
             vec![0.0, 3.0e5],
         ] {
             let (lo, hi) = range(data.iter().copied());
-            let labels = tick_labels((lo, hi), 11);
+            let labels = crate::ticks::Ticks::of((lo, hi), 11).labels((lo, hi));
             assert!(labels.len() >= 3, "{data:?}: {labels:?}");
             for pair in labels.windows(2) {
                 assert_ne!(pair[0], pair[1], "{data:?}: {labels:?}");

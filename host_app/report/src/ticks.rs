@@ -14,6 +14,73 @@ pub fn nice_step(min_step: f64) -> Option<f64> {
         .find(|s| *s >= min_step * (1.0 - 1e-9))
 }
 
+/// The ticks of one axis: where they are and the step between them.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Ticks {
+    /// The tick values, ascending, all inside the range.
+    pub values: Vec<f64>,
+    /// The step between neighbouring ticks (1, 2 or 5 × 10ⁿ).
+    pub step: f64,
+}
+
+impl Ticks {
+    /// The ticks of an axis over `range`: the widest 1-2-5 step that puts
+    /// at least three ticks inside it and, where one does, at most
+    /// `max_ticks`. A 1-2-5 ladder rises by up to 2.5 a rung, so a small
+    /// `max_ticks` can be passed (never beyond 7 ticks). An empty or
+    /// non-finite range has no ticks (and a step of 1).
+    pub fn of(range: (f64, f64), max_ticks: usize) -> Self {
+        let (lo, hi) = range;
+        let none = Self {
+            values: Vec::new(),
+            step: 1.0,
+        };
+        let span = hi - lo;
+        if !(lo.is_finite() && hi.is_finite() && span.is_finite() && span > 0.0) {
+            return none;
+        }
+        let max_ticks = max_ticks.max(3);
+        // n ticks a step apart span (n − 1) steps; a wider step gives fewer.
+        let Some(mut step) = nice_step(span / (max_ticks - 1) as f64) else {
+            return none;
+        };
+        // A range a hair wider than two steps may hold only two: halve down
+        // the 1-2-5 ladder until three fit (a few rungs at most).
+        for _ in 0..8 {
+            let (first, last) = ((lo / step).ceil(), (hi / step).floor());
+            if last - first >= 2.0 {
+                let values = (0..=(last - first) as i64)
+                    .map(|i| (first + i as f64) * step)
+                    .collect();
+                return Self { values, step };
+            }
+            step = smaller_step(step);
+        }
+        none
+    }
+
+    /// The label of each tick, as [`tick_label`] writes it.
+    pub fn labels(&self, range: (f64, f64)) -> Vec<String> {
+        self.values
+            .iter()
+            .map(|v| tick_label(*v, self.step, range))
+            .collect()
+    }
+}
+
+/// The next 1-2-5 step below `step` (itself a 1-2-5 step).
+fn smaller_step(step: f64) -> f64 {
+    let decade = 10f64.powf(step.log10().floor());
+    let mantissa = (step / decade).round();
+    if mantissa >= 5.0 {
+        2.0 * decade
+    } else if mantissa >= 2.0 {
+        decade
+    } else {
+        0.5 * decade
+    }
+}
+
 /// The text of the tick at `value` on an axis over `range` whose ticks are
 /// `step` apart.
 ///
@@ -59,7 +126,7 @@ fn decimals(step: f64) -> usize {
 
 #[cfg(test)]
 mod tests {
-    use super::{nice_step, tick_label};
+    use super::{Ticks, nice_step, tick_label};
 
     #[test]
     fn nice_steps_are_one_two_or_five_times_a_power_of_ten() {
@@ -106,6 +173,70 @@ mod tests {
                     );
                 }
             }
+        }
+    }
+
+    /// Every axis a figure draws, from 10⁻⁹ to 10⁶ wide, around zero, off
+    /// it and far from it (the campaign's −0.38…0.41 among them): three to
+    /// `max` ticks inside the range, a 1-2-5 step apart, labels distinct
+    /// and reading back as their value.
+    #[test]
+    fn an_axis_gets_three_to_max_ticks_at_every_range() {
+        let mut ranges = vec![(-0.38, 0.41), (0.0, 1e-9), (1.0, 1.0 + 1e-9), (-1e6, 1e6)];
+        let mut span = 1e-9;
+        while span <= 1e6 {
+            for centre in [0.0, 0.37 * span, -3.3 * span, 250.0 * span, 1.0] {
+                ranges.push((centre - span / 2.0, centre + span / 2.0));
+            }
+            span *= 1.9;
+        }
+        for max in [3, 4, 6, 11] {
+            for &range in &ranges {
+                let ticks = Ticks::of(range, max);
+                let n = ticks.values.len();
+                assert!(n >= 3, "{range:?}, max {max}: {ticks:?}");
+                // More than `max` only where the next wider step fits two.
+                let wider = nice_step(ticks.step * 1.01).unwrap();
+                let fit = (range.1 / wider).floor() - (range.0 / wider).ceil() + 1.0;
+                assert!(n <= max || fit < 3.0, "{range:?}, max {max}: {ticks:?}");
+                assert!(
+                    ticks.values.iter().all(|v| (range.0..=range.1).contains(v)),
+                    "{range:?}: {ticks:?}"
+                );
+                let nice = nice_step(ticks.step).unwrap();
+                assert!(
+                    (nice - ticks.step).abs() <= 1e-9 * nice,
+                    "{range:?}: {ticks:?}"
+                );
+                let labels = ticks.labels(range);
+                for pair in labels.windows(2) {
+                    assert_ne!(pair[0], pair[1], "{range:?}, max {max}: {labels:?}");
+                }
+                for (l, v) in labels.iter().zip(&ticks.values) {
+                    let back: f64 = l.parse().unwrap();
+                    assert!(
+                        (back - v).abs() <= 0.01 * ticks.step,
+                        "{range:?}: {l} for {v}"
+                    );
+                }
+            }
+        }
+        let campaign = Ticks::of((-0.38, 0.41), 4);
+        assert_eq!(
+            campaign.labels((-0.38, 0.41)),
+            ["-0.2", "0.0", "0.2", "0.4"]
+        );
+    }
+
+    #[test]
+    fn an_empty_or_broken_range_has_no_ticks() {
+        for range in [
+            (1.0, 1.0),
+            (1.0, 0.0),
+            (f64::NAN, 1.0),
+            (0.0, f64::INFINITY),
+        ] {
+            assert!(Ticks::of(range, 5).values.is_empty(), "{range:?}");
         }
     }
 

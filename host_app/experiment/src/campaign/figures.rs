@@ -1,7 +1,7 @@
 //! A campaign's figures (PNG and SVG): each index's spread under each controller, and indexes against the drawn values.
 //!
-//! Drawn with the report's plotters setup: its built-in font, colours and
-//! tick labels.
+//! Drawn with the report's plotters setup: its built-in font, sizes,
+//! colours, ticks and legends.
 
 use std::path::{Path, PathBuf};
 
@@ -12,13 +12,22 @@ use super::PlantResult;
 use super::summary::INDEXES;
 use pamrig_control::config::ControllerKind;
 use pamrig_report::ReportError;
-use pamrig_report::figures::{COLORS, Y_TICKS, ensure_font, legend, range, tick_step};
+use pamrig_report::figures::PixelRect;
+use pamrig_report::figures::{
+    COLORS, LABEL_PX, LegendEntry, LegendLayout, Mark, PanelLayout, TITLE_PX, Y_TICKS, axis,
+    data_rect, draw_legend, ensure_font, range,
+};
+use pamrig_report::ticks::{Ticks, tick_label};
 
 const SIZE_PX: (u32, u32) = (1500, 1000);
 
 /// The indexes drawn against every drawn value, with their labels.
 const AGAINST_PARAMETERS: [(&str, &str); 2] =
     [("l2_e_deg_y", "L2[e] θy (°)"), ("e_m_deg_y", "e_M θy (°)")];
+
+/// Where a figure's panels are and what their axes read, and its legend's
+/// box: what the tests check.
+type FigureLayout = (Vec<PanelLayout>, Option<PixelRect>);
 
 /// A label of an index for an axis.
 fn label(index: &str) -> String {
@@ -62,12 +71,13 @@ fn distributions<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     results: &[PlantResult],
     controllers: &[ControllerKind],
-) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+) -> Result<Vec<PanelLayout>, DrawingAreaErrorKind<DB::ErrorType>> {
     root.fill(&WHITE)?;
     let root = root.titled(
         "Index spread over the drawn plants (line: median)",
-        ("sans-serif", 24),
+        ("sans-serif", TITLE_PX),
     )?;
+    let mut layout = Vec::new();
     let n = controllers.len().max(1);
     let x_range = (-0.5, n as f64 - 0.5);
     for (area, (name, get)) in root.split_evenly((3, 4)).iter().zip(INDEXES) {
@@ -76,12 +86,12 @@ fn distributions<DB: DrawingBackend>(
             .map(|c| indexes_of(results, *c, get))
             .collect();
         let (y0, y1) = range(columns.iter().flatten().map(|p| p.1));
-        let y_step = tick_step((y0, y1), Y_TICKS);
+        let y_ticks = Ticks::of((y0, y1), Y_TICKS);
         let mut chart = ChartBuilder::on(area)
             .margin(8)
-            .x_label_area_size(30)
-            .y_label_area_size(70)
-            .build_cartesian_2d(x_range.0..x_range.1, y0..y1)?;
+            .x_label_area_size(36)
+            .y_label_area_size(80)
+            .build_cartesian_2d(x_range.0..x_range.1, axis((y0, y1), &y_ticks))?;
         chart
             .configure_mesh()
             .y_desc(label(name))
@@ -95,10 +105,20 @@ fn distributions<DB: DrawingBackend>(
                     String::new()
                 }
             })
-            .y_label_formatter(&|y| pamrig_report::ticks::tick_label(*y, y_step, (y0, y1)))
-            .label_style(("sans-serif", 13))
+            .y_label_formatter(&|y| tick_label(*y, y_ticks.step, (y0, y1)))
+            .label_style(("sans-serif", LABEL_PX))
+            .axis_desc_style(("sans-serif", LABEL_PX))
             .light_line_style(WHITE.mix(0.0))
             .draw()?;
+        layout.push(PanelLayout {
+            data: data_rect(&chart),
+            legend: None,
+            x_ticks: controllers
+                .iter()
+                .map(|c| c.name().to_uppercase())
+                .collect(),
+            y_ticks: y_ticks.labels((y0, y1)),
+        });
         for (c, column) in columns.iter().enumerate() {
             let color = COLORS[c % COLORS.len()];
             let x = c as f64;
@@ -118,7 +138,8 @@ fn distributions<DB: DrawingBackend>(
             }
         }
     }
-    root.present()
+    root.present()?;
+    Ok(layout)
 }
 
 fn against_parameters<DB: DrawingBackend>(
@@ -127,7 +148,7 @@ fn against_parameters<DB: DrawingBackend>(
     controllers: &[ControllerKind],
     index: &str,
     index_label: &str,
-) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+) -> Result<FigureLayout, DrawingAreaErrorKind<DB::ErrorType>> {
     root.fill(&WHITE)?;
     let get = INDEXES
         .iter()
@@ -135,8 +156,25 @@ fn against_parameters<DB: DrawingBackend>(
         .map_or((|i| i.l2_e_deg[1]) as super::summary::IndexFn, |(_, g)| *g);
     let root = root.titled(
         &format!("{index_label} against the drawn values"),
-        ("sans-serif", 24),
+        ("sans-serif", TITLE_PX),
     )?;
+    // The controllers' legend in a row of its own under the title.
+    let (legend_area, root) = root.split_vertically((LABEL_PX + 24) as i32);
+    let entries: Vec<LegendEntry> = controllers
+        .iter()
+        .enumerate()
+        .map(|(c, kind)| LegendEntry {
+            name: kind.name().to_uppercase(),
+            color: COLORS[c % COLORS.len()],
+            mark: Mark::Dot,
+        })
+        .collect();
+    let legend = if controllers.len() > 1 {
+        draw_legend(&legend_area, &entries, LABEL_PX, LegendLayout::Row)?
+    } else {
+        None
+    };
+    let mut layout = Vec::new();
     let keys: Vec<&String> = results
         .first()
         .map_or_else(Vec::new, |r| r.drawn.keys().collect());
@@ -156,35 +194,34 @@ fn against_parameters<DB: DrawingBackend>(
             .collect();
         let (x0, x1) = range(series.iter().flatten().map(|p| p.0));
         let (y0, y1) = range(series.iter().flatten().map(|p| p.1));
-        let (x_step, y_step) = (tick_step((x0, x1), 4), tick_step((y0, y1), 6));
+        let (x_ticks, y_ticks) = (Ticks::of((x0, x1), 4), Ticks::of((y0, y1), 6));
         let mut chart = ChartBuilder::on(area)
             .margin(6)
-            .x_label_area_size(36)
-            .y_label_area_size(50)
-            .build_cartesian_2d(x0..x1, y0..y1)?;
+            .x_label_area_size(44)
+            .y_label_area_size(64)
+            .build_cartesian_2d(axis((x0, x1), &x_ticks), axis((y0, y1), &y_ticks))?;
         chart
             .configure_mesh()
             .x_desc(key.as_str())
-            .x_labels(4)
-            .y_labels(6)
-            .x_label_formatter(&|x| pamrig_report::ticks::tick_label(*x, x_step, (x0, x1)))
-            .y_label_formatter(&|y| pamrig_report::ticks::tick_label(*y, y_step, (y0, y1)))
-            .label_style(("sans-serif", 11))
+            .x_label_formatter(&|x| tick_label(*x, x_ticks.step, (x0, x1)))
+            .y_label_formatter(&|y| tick_label(*y, y_ticks.step, (y0, y1)))
+            .label_style(("sans-serif", LABEL_PX))
+            .axis_desc_style(("sans-serif", LABEL_PX))
             .light_line_style(WHITE.mix(0.0))
             .draw()?;
         for (c, points) in series.iter().enumerate() {
             let color = COLORS[c % COLORS.len()];
-            let name = controllers[c].name().to_uppercase();
-            chart
-                .draw_series(points.iter().map(|p| Circle::new(*p, 2, color.filled())))?
-                .label(name)
-                .legend(move |(x, y)| Circle::new((x + 10, y), 3, color.filled()));
+            chart.draw_series(points.iter().map(|p| Circle::new(*p, 2, color.filled())))?;
         }
-        if key.as_str() == keys[0].as_str() && controllers.len() > 1 {
-            legend(&mut chart, 11)?;
-        }
+        layout.push(PanelLayout {
+            data: data_rect(&chart),
+            legend: None,
+            x_ticks: x_ticks.labels((x0, x1)),
+            y_ticks: y_ticks.labels((y0, y1)),
+        });
     }
-    root.present()
+    root.present()?;
+    Ok((layout, legend))
 }
 
 /// Draws the campaign's figures into `dir`: `distributions` and one
@@ -270,6 +307,117 @@ mod tests {
             .filter(|c| !c.is_whitespace() && font.glyph_id(*c).0 == 0)
             .collect();
         assert!(missing.is_empty(), "no glyph for {missing:?}");
+    }
+
+    /// Results whose drawn values span ranges from 10⁻⁹ to 10⁶ (the
+    /// review's −0.38…0.41 among them) and whose indexes spread a little.
+    fn results() -> Vec<PlantResult> {
+        let spans = [
+            (-0.38, 0.41),
+            (0.0, 1e-9),
+            (1.0, 1.0 + 2e-9),
+            (-3e5, 1e6),
+            (2e-6, 9e-6),
+        ];
+        let controllers = [ControllerKind::Diarc, ControllerKind::Darc];
+        (0..40u64)
+            .flat_map(|k| {
+                let u = (k as f64 * 0.618_033_988_749_895).fract();
+                controllers.map(move |controller| {
+                    let drawn = spans
+                        .iter()
+                        .enumerate()
+                        .map(|(i, (lo, hi))| (format!("value_{i}"), lo + (hi - lo) * u))
+                        .collect();
+                    let e = 0.05 + 0.01 * u;
+                    PlantResult {
+                        k,
+                        controller,
+                        plant_seed: k,
+                        drawn,
+                        indexes: Some(crate::campaign::ResultIndexes {
+                            l2_e_deg: [e, 1.5 * e],
+                            e_m_deg: [2.0 * e, 3.0 * e],
+                            e_f_deg: [e, e],
+                            l2_u: [0.1 + u * 1e-3; 3],
+                            c_u: [1e-9 * u; 3],
+                            samples: 1000,
+                        }),
+                        settled: true,
+                        aborted: None,
+                        error: None,
+                        faults: Vec::new(),
+                        max_pressure_pa: 4e5,
+                    }
+                })
+            })
+            .collect()
+    }
+
+    fn font_sizes(svg: &str) -> Vec<f64> {
+        svg.split("font-size=\"")
+            .skip(1)
+            .map(|rest| rest.split('"').next().unwrap().parse().unwrap())
+            .collect()
+    }
+
+    fn disjoint(a: PixelRect, b: PixelRect) -> bool {
+        a.1.0 <= b.0.0 || b.1.0 <= a.0.0 || a.1.1 <= b.0.1 || b.1.1 <= a.0.1
+    }
+
+    /// Each drawn value's panel has at least three ticks on each axis, each
+    /// written in the SVG, text of at least 12 px, and the controllers'
+    /// legend off every panel's data.
+    #[test]
+    fn every_parameter_panel_has_ticks_and_the_legend_is_off_the_data() {
+        ensure_font(None).unwrap();
+        let results = results();
+        let controllers = [ControllerKind::Diarc, ControllerKind::Darc];
+        for (index, index_label) in AGAINST_PARAMETERS {
+            let mut svg = String::new();
+            let (layout, legend) = against_parameters(
+                &SVGBackend::with_string(&mut svg, SIZE_PX).into_drawing_area(),
+                &results,
+                &controllers,
+                index,
+                index_label,
+            )
+            .unwrap();
+            assert_eq!(layout.len(), 5);
+            let legend = legend.unwrap();
+            for l in &layout {
+                assert!(l.x_ticks.len() >= 3, "{index}: x {:?}", l.x_ticks);
+                assert!(l.y_ticks.len() >= 3, "{index}: y {:?}", l.y_ticks);
+                for label in l.x_ticks.iter().chain(&l.y_ticks) {
+                    assert!(
+                        svg.contains(&format!(">\n{label}\n</text>")),
+                        "{label} not drawn"
+                    );
+                }
+                assert!(disjoint(legend, l.data), "{legend:?} on {l:?}");
+            }
+            assert_eq!(layout[0].x_ticks, ["-0.4", "-0.2", "0.0", "0.2", "0.4"]);
+            let sizes = font_sizes(&svg);
+            assert!(sizes.iter().all(|s| *s >= 12.0), "{sizes:?}");
+        }
+        let mut svg = String::new();
+        let layout = distributions(
+            &SVGBackend::with_string(&mut svg, SIZE_PX).into_drawing_area(),
+            &results,
+            &controllers,
+        )
+        .unwrap();
+        assert_eq!(layout.len(), INDEXES.len().min(12));
+        for l in &layout {
+            assert!(l.y_ticks.len() >= 3, "{:?}", l.y_ticks);
+            for label in &l.y_ticks {
+                assert!(
+                    svg.contains(&format!(">\n{label}\n</text>")),
+                    "{label} not drawn"
+                );
+            }
+        }
+        assert!(font_sizes(&svg).iter().all(|s| *s >= 12.0));
     }
 
     #[test]
