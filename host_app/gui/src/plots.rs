@@ -3,7 +3,8 @@
 use std::ops::RangeInclusive;
 
 use egui::{Color32, Id, Rangef};
-use egui_plot::{AxisHints, GridInput, GridMark, Legend, Line, Plot, PlotPoints};
+use egui::{Stroke, Vec2};
+use egui_plot::{AxisHints, GridInput, GridMark, Line, LineStyle, Plot, PlotPoints};
 
 use crate::history::{History, ch};
 use pamrig_experiment::view::BETA_NAMES;
@@ -55,10 +56,48 @@ fn series(name: &str, color: Color32, channel: usize, factor: f64) -> Series {
     }
 }
 
+/// A desired (reference) trace against the actual one in `color`: dashed,
+/// in [`desired_color`].
 fn dashed(name: &str, color: Color32, channel: usize, factor: f64) -> Series {
     Series {
         dashed: true,
-        ..series(name, color, channel, factor)
+        ..series(name, desired_color(color), channel, factor)
+    }
+}
+
+/// The colour of a desired trace against an actual one in `actual`: the
+/// report's rule (the same hue, halfway to white), so that the two never
+/// share a colour.
+pub fn desired_color(actual: Color32) -> Color32 {
+    let [r, g, b] = pamrig_report::figures::desired_rgb([actual.r(), actual.g(), actual.b()]);
+    Color32::from_rgb(r, g, b)
+}
+
+/// Text size of a plot's title, points.
+pub const TITLE_SIZE: f32 = 13.0;
+/// Text size of a legend's entries, points.
+pub const LEGEND_SIZE: f32 = 12.0;
+/// The dash of a desired trace, points.
+pub const DASH: LineStyle = LineStyle::Dashed { length: 8.0 };
+
+/// A legend in a row of its own, outside the plot: each entry a short line
+/// (dashed for a dashed trace) and its name, both in the trace's colour.
+pub fn legend_row_ui<'a>(
+    ui: &mut egui::Ui,
+    entries: impl IntoIterator<Item = (&'a str, Color32, bool)>,
+) {
+    for (name, color, dashed) in entries {
+        let (rect, _) = ui.allocate_exact_size(Vec2::new(22.0, LEGEND_SIZE), egui::Sense::hover());
+        let (a, b) = (rect.left_center(), rect.right_center());
+        let stroke = Stroke::new(2.0, color);
+        if dashed {
+            ui.painter()
+                .extend(egui::Shape::dashed_line(&[a, b], stroke, 5.0, 3.0));
+        } else {
+            ui.painter().line_segment([a, b], stroke);
+        }
+        ui.label(egui::RichText::new(name).size(LEGEND_SIZE).color(color));
+        ui.add_space(6.0);
     }
 }
 
@@ -116,20 +155,22 @@ pub const PLOT_NAMES: [&str; 7] = ["θ", "error", "d_c1", "d_c2", "β_t", "press
 
 /// Grid lines closer than this are hidden, px (egui_plot's default, set
 /// here because [`grid_marks`] reads the scale from it).
-const GRID_MIN_PX: f32 = 8.0;
+pub(crate) const GRID_MIN_PX: f32 = 8.0;
 /// Least distance between two labelled ticks, px: on the y axis a label's
 /// height with room, little enough that the least plot (95 px inside its
 /// axes) has two labels at any range (a 1-2-5 step is at most 2.5 times
 /// this); on the x axis room for a "123.5 s".
 const Y_LABEL_PX: f64 = 16.0;
 const X_LABEL_PX: f64 = 80.0;
+/// Height of a plot's title row, px.
+const PLOT_TITLE_PX: f32 = 22.0;
 /// Width of a y axis with labels up to "-0.25" and its unit beside them, px.
 const Y_AXIS_MIN_PX: f32 = 46.0;
 
 /// Grid marks at least `label_px` apart on an axis, one step of 1, 2 or
 /// 5 × 10ⁿ apart, each labelled: the axis reads at every range (egui_plot's
 /// own powers of ten leave a small range with the one label "0").
-fn grid_marks(input: &GridInput, label_px: f64) -> Vec<GridMark> {
+pub(crate) fn grid_marks(input: &GridInput, label_px: f64) -> Vec<GridMark> {
     // `base_step_size` is the value of GRID_MIN_PX pixels.
     let value_per_px = input.base_step_size / f64::from(GRID_MIN_PX);
     let Some(step) = ticks::nice_step(value_per_px * label_px) else {
@@ -148,7 +189,7 @@ fn grid_marks(input: &GridInput, label_px: f64) -> Vec<GridMark> {
         .collect()
 }
 
-fn tick_text(mark: GridMark, range: &RangeInclusive<f64>) -> String {
+pub(crate) fn tick_text(mark: GridMark, range: &RangeInclusive<f64>) -> String {
     ticks::tick_label(mark.value, mark.step_size, (*range.start(), *range.end()))
 }
 
@@ -306,18 +347,29 @@ impl TimePlots {
             .filter_map(|(id, title, unit, lines, s)| s.then_some((id, title, unit, lines)));
         egui::ScrollArea::vertical().show(ui, |ui| {
             for (id, title, unit, lines) in plots {
-                ui.label(egui::RichText::new(title).small().strong());
+                // The title, and the legend beside it: outside the data.
+                ui.horizontal(|ui| {
+                    ui.label(egui::RichText::new(&title).size(TITLE_SIZE).strong());
+                    ui.add_space(12.0);
+                    let mut named: Vec<&str> = Vec::new();
+                    let entries = lines.iter().filter(|s| {
+                        // A prior bound is named as its estimate: one entry for the three.
+                        let new = !named.contains(&s.name.as_str());
+                        named.push(&s.name);
+                        new
+                    });
+                    legend_row_ui(ui, entries.map(|s| (s.name.as_str(), s.color, s.dashed)));
+                });
                 // A plot scrolled out of view keeps its place and axes but
                 // draws no line: nothing of it would be seen.
                 let visible = ui.is_rect_visible(egui::Rect::from_min_size(
                     ui.cursor().min,
-                    egui::vec2(ui.available_width(), height - 18.0),
+                    egui::vec2(ui.available_width(), height - PLOT_TITLE_PX),
                 ));
                 let paused = self.paused;
                 let points = &mut self.points;
                 Plot::new(id)
-                    .height(height - 18.0)
-                    .legend(Legend::default().position(egui_plot::Corner::LeftTop))
+                    .height(height - PLOT_TITLE_PX)
                     .link_axis(group, [true, false])
                     .link_cursor(group, [true, false])
                     .allow_drag(paused)
@@ -361,7 +413,7 @@ impl TimePlots {
                                     .color(s.color)
                                     .width(1.5);
                             if s.dashed {
-                                line = line.style(egui_plot::LineStyle::dashed_dense());
+                                line = line.style(DASH);
                             }
                             plot.line(line);
                         }

@@ -1,11 +1,18 @@
 //! The posture views: a top view of the tilted platform with its muscles coloured by pressure, and θx–θy desired against actual.
 
 use egui::{Color32, Pos2, Sense, Stroke, Vec2};
-use egui_plot::{Line, Plot, PlotPoints, Points};
+use egui_plot::{AxisHints, Line, Plot, PlotPoints, Points};
 use nalgebra::{Vector2, Vector3};
 use pamrig_experiment::view::{Geometry, rotation_and_partials};
 
 use crate::history::History;
+use crate::plots::{GRID_MIN_PX, grid_marks, legend_row_ui, tick_text};
+
+/// Least distance between two labelled ticks of the θ plane, px: 2° or 5°
+/// steps on its ±7°, at least three ticks on each axis.
+const PLANE_LABEL_PX: f64 = 36.0;
+/// Height of the θ plane's legend row, px.
+const PLANE_LEGEND_PX: f32 = 20.0;
 
 /// Tilt at the edge of the top view's tilt rings, rad (the joint stops at 12°).
 const TILT_SCALE_RAD: f64 = 10.0 * std::f64::consts::PI / 180.0;
@@ -172,8 +179,25 @@ pub fn top_view_ui(
     );
 }
 
-/// θy against θx over the last `trail_s` seconds, desired and actual, in degrees.
+/// θy against θx over the last `trail_s` seconds, desired and actual, in
+/// degrees, ticks on both axes and the legend in a row under the plot.
 pub fn theta_plane_ui(ui: &mut egui::Ui, history: &History, trail_s: f64, size: f32) {
+    ui.vertical(|ui| {
+        ui.set_width(size);
+        theta_plane_plot_ui(ui, history, trail_s, size - PLANE_LEGEND_PX);
+        ui.horizontal(|ui| {
+            legend_row_ui(
+                ui,
+                [
+                    ("actual θ", ACTUAL_COLOR, false),
+                    ("desired θ_d", DESIRED_COLOR, false),
+                ],
+            );
+        });
+    });
+}
+
+fn theta_plane_plot_ui(ui: &mut egui::Ui, history: &History, trail_s: f64, size: f32) {
     let Some(last) = history.last() else {
         ui.allocate_space(Vec2::splat(size));
         return;
@@ -197,8 +221,23 @@ pub fn theta_plane_ui(ui: &mut egui::Ui, history: &History, trail_s: f64, size: 
         .default_x_bounds(-7.0, 7.0)
         .default_y_bounds(-7.0, 7.0)
         .auto_bounds(false)
-        .x_axis_label("θx, °")
-        .y_axis_label("θy, °")
+        // Ticks a 1-2-5 step apart, every one labelled (egui_plot's own
+        // powers of ten leave ±7° with the one label "0").
+        .grid_spacing(egui::Rangef::new(GRID_MIN_PX, 300.0))
+        .x_grid_spacer(|input| grid_marks(&input, PLANE_LABEL_PX))
+        .y_grid_spacer(|input| grid_marks(&input, PLANE_LABEL_PX))
+        .custom_x_axes(vec![
+            AxisHints::new_x()
+                .label("θx, °")
+                .formatter(tick_text)
+                .label_spacing(egui::Rangef::new(0.0, 1.0)),
+        ])
+        .custom_y_axes(vec![
+            AxisHints::new_y()
+                .label("θy, °")
+                .formatter(tick_text)
+                .label_spacing(egui::Rangef::new(0.0, 1.0)),
+        ])
         .allow_drag(false)
         .allow_zoom(false)
         .allow_scroll(false)

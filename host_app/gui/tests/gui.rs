@@ -144,6 +144,28 @@ impl Rig<'_> {
         out
     }
 
+    /// Every text painted in the last frame with its (first section's) font
+    /// size, points.
+    fn painted_sizes(&self) -> Vec<(String, f32)> {
+        fn walk(shape: &egui::Shape, out: &mut Vec<(String, f32)>) {
+            match shape {
+                egui::Shape::Text(t) => {
+                    // A label's text is one section.
+                    if let Some(s) = t.galley.job.sections.first() {
+                        out.push((t.galley.text().to_owned(), s.format.font_id.size));
+                    }
+                }
+                egui::Shape::Vec(shapes) => shapes.iter().for_each(|s| walk(s, out)),
+                _ => {}
+            }
+        }
+        let mut out = Vec::new();
+        for clipped in &self.ui.output().shapes {
+            walk(&clipped.shape, &mut out);
+        }
+        out
+    }
+
     /// The one-line status the app shows.
     fn status_line(&self) -> String {
         let line = self.ui.get_by_label_contains("state: ");
@@ -241,6 +263,101 @@ fn running_sine() -> Rig<'static> {
 #[test]
 fn start_makes_the_posture_follow_the_sine() {
     running_sine();
+}
+
+/// The θy–θx plane labels at least three ticks on each axis (egui_plot's
+/// own left it the one "0"), and its legend sits under it, off the data.
+#[test]
+fn the_theta_plane_has_ticks_on_both_axes_and_its_legend_under_it() {
+    let mut rig = running_sine();
+    rig.settle_layout();
+    let texts = rig.painted_texts();
+    let find = |label: &str| {
+        texts
+            .iter()
+            .find(|(t, _)| t == label)
+            .map(|(_, r)| *r)
+            .unwrap_or_else(|| panic!("no {label:?} painted: {texts:?}"))
+    };
+    let (x_name, y_name) = (find("θx, °"), find("θy, °"));
+    // The plane: right of its y axis' name, above its x axis' name.
+    let plane = egui::Rect::from_min_max(
+        egui::pos2(y_name.right(), x_name.top() - 240.0),
+        egui::pos2(y_name.right() + 240.0, x_name.top()),
+    );
+    let numbers = |keep: &dyn Fn(&egui::Rect) -> bool| -> Vec<f64> {
+        let mut v: Vec<f64> = texts
+            .iter()
+            .filter(|(_, r)| keep(r))
+            .filter_map(|(t, _)| t.parse().ok())
+            .collect();
+        v.dedup();
+        v
+    };
+    // x ticks: just above the x axis' name; y ticks: just right of the y axis' name.
+    let x_ticks = numbers(&|r| {
+        r.bottom() <= x_name.top() + 1.0
+            && r.top() >= x_name.top() - 24.0
+            && plane.x_range().contains(r.center().x)
+    });
+    let y_ticks = numbers(&|r| {
+        r.left() >= y_name.right() - 1.0
+            && r.left() <= y_name.right() + 30.0
+            && plane.y_range().contains(r.center().y)
+    });
+    assert!(x_ticks.len() >= 3, "x ticks {x_ticks:?} in {texts:?}");
+    assert!(y_ticks.len() >= 3, "y ticks {y_ticks:?} in {texts:?}");
+    assert!(x_ticks.iter().any(|v| *v != 0.0) && y_ticks.iter().any(|v| *v != 0.0));
+    let (actual, desired) = (find("actual θ"), find("desired θ_d"));
+    for legend in [actual, desired] {
+        assert!(
+            legend.top() >= x_name.bottom() - 1.0,
+            "{legend:?} above {x_name:?}"
+        );
+    }
+}
+
+/// Each time plot's title in view is at least 12 points; θ and its
+/// desired θ_d have legend entries in different colours, beside the title
+/// (outside the plot).
+#[test]
+fn plot_titles_are_readable_and_desired_traces_have_their_own_colour() {
+    let mut rig = running_sine();
+    rig.settle_layout();
+    let sizes = rig.painted_sizes();
+    for title in ["θ and θ_d, °", "error z1 = θ − θ_d, °"] {
+        let size = sizes
+            .iter()
+            .find(|(t, _)| t == title)
+            .map(|(_, s)| *s)
+            .unwrap_or_else(|| panic!("no title {title:?}"));
+        assert!(size >= 12.0, "{title}: {size} pt");
+    }
+    let painted = rig.painted();
+    let entry = |name: &str| {
+        painted
+            .iter()
+            .find(|(t, _, _)| t == name)
+            .map(|(_, r, c)| (*r, *c))
+            .unwrap_or_else(|| panic!("no legend entry {name:?}"))
+    };
+    let theta_title = rig.ui.get_by_label("θ and θ_d, °").rect();
+    for (actual, desired) in [
+        ("θx", "θx_d"),
+        ("θy", "θy_d"),
+        ("p1", "p_d1"),
+        ("p3", "p_d3"),
+    ] {
+        let (a_rect, a) = entry(actual);
+        let (d_rect, d) = entry(desired);
+        assert_ne!(a, d, "{actual} and {desired} share a colour");
+        for r in [a_rect, d_rect] {
+            assert!(
+                r.left() > theta_title.right() && r.center().y < theta_title.bottom() + 2.0,
+                "{actual}/{desired} legend at {r:?}, title at {theta_title:?}"
+            );
+        }
+    }
 }
 
 #[test]

@@ -49,9 +49,13 @@ pub const LABEL_PX: u32 = 15;
 /// in `actual`: the same hue, halfway to white, and dashed where drawn. The
 /// GUI follows the same rule.
 pub fn desired_color(actual: RGBColor) -> RGBColor {
-    let RGBColor(r, g, b) = actual;
-    let half = |c: u8| ((u16::from(c) + 255) / 2) as u8;
-    RGBColor(half(r), half(g), half(b))
+    let [r, g, b] = desired_rgb([actual.0, actual.1, actual.2]);
+    RGBColor(r, g, b)
+}
+
+/// [`desired_color`] on plain red, green and blue.
+pub fn desired_rgb(actual: [u8; 3]) -> [u8; 3] {
+    actual.map(|c| ((u16::from(c) + 255) / 2) as u8)
 }
 
 /// A linear axis whose ticks are the [`crate::ticks::Ticks`] given, not
