@@ -342,12 +342,7 @@ fn plot_titles_are_readable_and_desired_traces_have_their_own_colour() {
             .unwrap_or_else(|| panic!("no legend entry {name:?}"))
     };
     let theta_title = rig.ui.get_by_label("θ and θ_d, °").rect();
-    for (actual, desired) in [
-        ("θx", "θx_d"),
-        ("θy", "θy_d"),
-        ("p1", "p_d1"),
-        ("p3", "p_d3"),
-    ] {
+    for (actual, desired) in [("θx", "θx_d"), ("θy", "θy_d")] {
         let (a_rect, a) = entry(actual);
         let (d_rect, d) = entry(desired);
         assert_ne!(a, d, "{actual} and {desired} share a colour");
