@@ -88,6 +88,7 @@ pub(crate) fn run(args: GuiArgs) -> anyhow::Result<()> {
         },
         plant,
         nominal,
+        nominal_name: args.nominal.as_ref().map(|p| p.display().to_string()),
         config,
     };
     let control = ControlOptions {

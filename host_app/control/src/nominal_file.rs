@@ -178,6 +178,18 @@ pub struct Estimate {
     pub std_error: f64,
 }
 
+impl Estimate {
+    /// Its value as `pamrig calibrate` prints it, e.g. `1.11729e0`.
+    pub fn value_text(&self) -> String {
+        format!("{:.5e}", self.value)
+    }
+
+    /// Its standard error as `pamrig calibrate` prints it, e.g. `± 6.4e-5`.
+    pub fn std_error_text(&self) -> String {
+        format!("± {:.1e}", self.std_error)
+    }
+}
+
 /// A direction the measurements do not fix, and how it is fixed.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -189,6 +201,13 @@ pub struct Pin {
     /// The evidence: the singular value of the direction (unit-norm columns)
     /// in the unpinned problem, or why it is not measured at all.
     pub evidence: String,
+}
+
+impl Pin {
+    /// What is pinned and to what, in one line: `what → to`.
+    pub fn text(&self) -> String {
+        format!("{} → {}", self.what, self.to)
+    }
 }
 
 /// Each muscle's contraction range over the postures within the geometry's

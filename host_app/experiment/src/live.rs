@@ -12,6 +12,15 @@
 //! carry their age, and once the nodes were sent to their safe state a
 //! Start is refused until a [`Command::Acknowledge`].
 //!
+//! A calibration ([`Command::Calibrate`]) runs in the loop too, one plan
+//! cycle per step, with the same [`Calibrator`] as `pamrig calibrate`: it
+//! is refused while a run goes on, before the nodes booted and while an
+//! E-STOP or a fault waits for its acknowledgement; Stop ends it as Ctrl-C
+//! ends the CLI's (NMT Stop to all), and so does E-STOP. Its progress and
+//! then its fit are in the snapshot ([`CalibrationSnapshot`]);
+//! [`Command::SetNominal`] gives the controller another nominal model
+//! from the next Start.
+//!
 //! SDO transfers the GUI asks for ([`Command::Sdo`]) run in the loop too,
 //! between cycles and without waiting: one transfer at a time per node, at
 //! most [`SDO_EXCHANGES_PER_CYCLE`] request frames per cycle in all, each
@@ -50,7 +59,9 @@ use pamrig_session::sdo_client::{Progress, RESPONSE_TIMEOUT, SdoError, Transfer}
 use pamrig_timing::pacing::{Pacer, SyncTimingReport};
 use pamrig_timing::rt::{RtApplied, RtError, RtOptions};
 
+use crate::calibrate::{Calibration, CalibrationSpec, Calibrator, Progress as CalibrationProgress};
 use crate::stepper::{Log, Nominal, Settle, Stepper};
+use pamrig_control::calibration::plan::PlanSettings;
 use pamrig_session::{
     BuiltinRig, CanLink, Cycle, Direction, FrameTap, NODES, NodeView, Pacing, RigLink, Session,
     SessionError, SessionState, SessionStats, SimHandle, Supervision,
@@ -100,6 +111,8 @@ pub struct LiveOptions {
     pub plant: PlantFile,
     /// The controller's nominal model, if not the plant file's `[nominal]`.
     pub nominal: Option<NominalFile>,
+    /// What that file is called (its path), as the GUI shows it.
+    pub nominal_name: Option<String>,
     /// Controller settings at start.
     pub config: ControllerConfig,
 }
@@ -130,6 +143,17 @@ pub enum Command {
     Record(Option<PathBuf>),
     /// An SDO transfer, queued behind the node's others.
     Sdo(SdoJob),
+    /// Run the calibration plan on the nodes (the plant file's `[nominal]`
+    /// is the model it starts from, as `pamrig calibrate`'s is); Stop ends it.
+    Calibrate(Box<PlanSettings>),
+    /// The nominal model of the next Start: a nominal-model file (already
+    /// read and checked) and its name.
+    SetNominal {
+        /// The file.
+        file: Box<NominalFile>,
+        /// Its name (its path), as the snapshot tells it.
+        name: String,
+    },
     /// End the loop: the nodes are stopped.
     Shutdown,
 }
@@ -280,7 +304,33 @@ pub struct RunSnapshot {
     pub settling: bool,
     /// The Table I indexes so far.
     pub indexes: Indexes,
+    /// The nominal model it runs on ([`Snapshot::nominal`] when it started).
+    pub nominal: String,
 }
+
+/// A calibration the loop ran or runs.
+#[derive(Clone, Debug, PartialEq)]
+pub enum CalibrationSnapshot {
+    /// Under way: how far.
+    Running(CalibrationProgress),
+    /// Done: what it measured and fitted, and the nominal-model file that gives.
+    Done(Arc<CalibrationResult>),
+    /// Stopped (Stop, E-STOP) or failed, in words.
+    Failed(String),
+}
+
+/// A calibration that ran to its end.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CalibrationResult {
+    /// The measurements and the fit.
+    pub calibration: Calibration,
+    /// The nominal-model file of the fit (not checked yet: see
+    /// [`NominalFile::check`]).
+    pub file: NominalFile,
+}
+
+/// What the plant file's `[nominal]` is called in the snapshot.
+pub const PLANT_NOMINAL: &str = "plant file's nominal";
 
 /// The loop's state for the GUI, refreshed at about 50 Hz.
 #[derive(Clone, Debug, PartialEq)]
@@ -308,6 +358,10 @@ pub struct Snapshot {
     pub run: Option<RunSnapshot>,
     /// Whether the controller runs now.
     pub running: bool,
+    /// The calibration, if one was asked for (the last one's outcome after it ended).
+    pub calibration: Option<CalibrationSnapshot>,
+    /// The nominal model the next Start uses: [`PLANT_NOMINAL`] or a file's name.
+    pub nominal: String,
     /// Link time the controller has run since the last Start, s: it stops
     /// with the run (Stop, E-STOP, a fault) and starts again from 0 at the
     /// next Start (`None` before the first).
@@ -341,13 +395,20 @@ pub struct LiveHandle {
     rows: Receiver<Row>,
     sdo: Receiver<SdoReply>,
     snapshot: Arc<Mutex<Snapshot>>,
-    workspace: Arc<Workspace>,
+    workspace: SharedWorkspace,
 }
 
+/// The workspace of the loop's nominal model, replaced when that changes.
+type SharedWorkspace = Arc<Mutex<Arc<Workspace>>>;
+
 impl LiveHandle {
-    /// What a reference may ask of the rig (the loop checks each Start against it too).
-    pub fn workspace(&self) -> &Workspace {
-        &self.workspace
+    /// What a reference may ask of the rig on the nominal model of the next
+    /// Start (the loop checks each Start against it too).
+    pub fn workspace(&self) -> Arc<Workspace> {
+        self.workspace
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .clone()
     }
 
     /// Sends a command; the loop applies it before its next cycle.
@@ -389,8 +450,21 @@ pub struct LiveLoop {
     sim: Option<SimHandle>,
     iface: String,
     nominal: Nominal,
+    /// Its name, as the snapshot tells it.
+    nominal_name: String,
+    /// The plant file (its `[nominal]`: the calibration's starting model).
+    plant: PlantFile,
     /// What a reference may ask of the rig.
     workspace: Arc<Workspace>,
+    /// The same, as the GUI's handle reads it.
+    shared_workspace: SharedWorkspace,
+    /// The calibration under way, and whether Stop asked it to end.
+    calibrator: Option<Calibrator>,
+    calibration_stop: bool,
+    /// The last calibration's state, as the snapshot tells it.
+    calibration: Option<CalibrationSnapshot>,
+    /// The nominal model's name at the last Start.
+    run_nominal: String,
     kinematics: Kinematics,
     config: ControllerConfig,
     /// The run in progress (also after Stop, for its last indexes).
@@ -589,8 +663,23 @@ impl LiveLoop {
         let nominal = Nominal::of(&options.plant, options.nominal.as_ref());
         let kinematics = nominal.model.kinematics().clone();
         let workspace = Arc::new(nominal.workspace(&options.config.allocation));
+        let shared_workspace = Arc::new(Mutex::new(workspace.clone()));
+        let nominal_name = match &options.nominal {
+            None => PLANT_NOMINAL.to_owned(),
+            Some(_) => options
+                .nominal_name
+                .clone()
+                .unwrap_or_else(|| "nominal file".to_owned()),
+        };
         let mut live = LiveLoop {
-            workspace: workspace.clone(),
+            workspace,
+            shared_workspace: shared_workspace.clone(),
+            run_nominal: nominal_name.clone(),
+            nominal_name,
+            plant: options.plant.clone(),
+            calibrator: None,
+            calibration_stop: false,
+            calibration: None,
             session,
             source,
             sim,
@@ -625,7 +714,7 @@ impl LiveLoop {
             rows: rows_rx,
             sdo: sdo_rx,
             snapshot: live.snapshot.clone(),
-            workspace,
+            workspace: shared_workspace,
         };
         (live, handle)
     }
@@ -721,11 +810,19 @@ impl LiveLoop {
     fn apply(&mut self, command: Command) -> Result<(), SessionError> {
         match command {
             Command::Start { kind, trajectory } => self.start(kind, trajectory)?,
+            Command::Stop if self.calibrator.is_some() => self.calibration_stop = true,
             Command::Stop => {
                 self.session.hold();
             }
             Command::EStop => {
                 self.session.estop()?;
+                if let Some(c) = self.calibrator.take() {
+                    self.calibration = Some(CalibrationSnapshot::Failed(format!(
+                        "calibration stopped by the E-STOP at {:.1} s of the plan: every node \
+                         sent to its safe state (NMT Stop)",
+                        c.progress().plan_s
+                    )));
+                }
                 // Pressed again after an acknowledgement: acknowledged again.
                 self.ack_needed = true;
             }
@@ -763,9 +860,104 @@ impl LiveLoop {
                     self.reply(job, self.cycles, Err(SdoError::NoNode { node }));
                 }
             },
+            Command::Calibrate(plan) => self.calibrate(&plan)?,
+            Command::SetNominal { file, name } => self.set_nominal(&file, name),
             Command::Shutdown => self.shut_down()?,
         }
         Ok(())
+    }
+
+    /// Why a Start or a calibration cannot begin now, if it cannot.
+    fn why_not_begin(&self, what: &str) -> Option<String> {
+        if self.session.state() == SessionState::Booting {
+            return Some("the nodes have not all booted yet".to_owned());
+        }
+        if self.ack_needed {
+            let why = match self.session.state() {
+                SessionState::Faulted => "the fault",
+                _ => "the E-STOP",
+            };
+            return Some(format!("{ACK_FIRST} {why} before {what}"));
+        }
+        if self.calibrator.is_some() {
+            return Some(format!("a calibration is going: Stop it before {what}"));
+        }
+        None
+    }
+
+    /// Begins the calibration of `plan` on the nodes, or says why not.
+    fn calibrate(&mut self, plan: &PlanSettings) -> Result<(), SessionError> {
+        if let Some(why) = self.why_not_begin("calibrating") {
+            self.message = Some(format!("calibration refused: {why}"));
+            return Ok(());
+        }
+        if self.session.state() == SessionState::Running {
+            self.message =
+                Some("calibration refused: a run is going: Stop it before calibrating".to_owned());
+            return Ok(());
+        }
+        let mut spec = CalibrationSpec::new(self.plant.nominal.clone(), self.config.clone());
+        spec.plan = plan.clone();
+        spec.sync_period_s = SYNC_PERIOD_S;
+        let mut calibrator = match Calibrator::new(&spec) {
+            Ok(c) => c,
+            Err(e) => {
+                self.message = Some(format!("calibration refused: {e}"));
+                return Ok(());
+            }
+        };
+        self.session.hold();
+        let first = calibrator.begin(&mut self.session)?;
+        self.note_cycle(&first);
+        self.publish_row(first.t_s, None, None);
+        self.message = None;
+        self.run = None;
+        self.calibration_stop = false;
+        self.calibration = Some(CalibrationSnapshot::Running(calibrator.progress()));
+        self.calibrator = Some(calibrator);
+        Ok(())
+    }
+
+    /// One cycle of the calibration under way; its end is in the snapshot.
+    fn calibration_cycle(&mut self, mut calibrator: Calibrator) {
+        let stop = std::mem::take(&mut self.calibration_stop);
+        match calibrator.step(&mut self.session, stop) {
+            Ok(Some(c)) => {
+                self.note_cycle(&c.cycle);
+                self.publish_row(c.cycle.t_s, c.output.as_ref(), Some(c.reference));
+                if !calibrator.is_done() {
+                    self.calibration = Some(CalibrationSnapshot::Running(calibrator.progress()));
+                    self.calibrator = Some(calibrator);
+                    return;
+                }
+            }
+            Ok(None) => {}
+            Err(e) => {
+                self.calibration = Some(CalibrationSnapshot::Failed(format!("calibration {e}")));
+                return;
+            }
+        }
+        // The plan is done: the valves are held closed while it fits.
+        self.session.hold();
+        self.calibration = Some(match calibrator.finish(&self.session) {
+            Ok(calibration) => {
+                let file = calibration.nominal_file(&self.plant.nominal, &self.source);
+                CalibrationSnapshot::Done(Arc::new(CalibrationResult { calibration, file }))
+            }
+            Err(e) => CalibrationSnapshot::Failed(format!("calibration: {e}")),
+        });
+    }
+
+    /// The nominal model of the next Start.
+    fn set_nominal(&mut self, file: &NominalFile, name: String) {
+        self.nominal = Nominal::of(&self.plant, Some(file));
+        self.nominal_name = name;
+        self.kinematics = self.nominal.model.kinematics().clone();
+        self.workspace = Arc::new(self.nominal.workspace(&self.config.allocation));
+        *self
+            .shared_workspace
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner) = self.workspace.clone();
     }
 
     fn reply(&self, job: SdoJob, queued_at: u64, result: Result<Vec<u8>, SdoError>) {
@@ -896,16 +1088,8 @@ impl LiveLoop {
             self.message = Some(format!("trajectory refused: {e}"));
             return Ok(());
         }
-        if self.session.state() == SessionState::Booting {
-            self.message = Some("the nodes have not all booted yet".to_owned());
-            return Ok(());
-        }
-        if self.ack_needed {
-            let why = match self.session.state() {
-                SessionState::Faulted => "the fault",
-                _ => "the E-STOP",
-            };
-            self.message = Some(format!("{ACK_FIRST} {why} before starting again"));
+        if let Some(why) = self.why_not_begin("starting again") {
+            self.message = Some(why);
             return Ok(());
         }
         self.session.hold();
@@ -917,6 +1101,7 @@ impl LiveLoop {
         self.session.run();
         self.run_clock = Some((first.t_s, first.t_s));
         self.message = None;
+        self.run_nominal = self.nominal_name.clone();
         self.run = Some(
             Stepper::new(
                 self.nominal.controller(kind, &self.config),
@@ -1002,6 +1187,10 @@ impl LiveLoop {
     }
 
     fn cycle(&mut self) -> Result<(), SessionError> {
+        if let Some(calibrator) = self.calibrator.take() {
+            self.calibration_cycle(calibrator);
+            return Ok(());
+        }
         let running = self.session.state() == SessionState::Running;
         let log = self.recorder.as_ref().map(|r| &r.log);
         let (cycle, output, reference) = match &mut self.run {
@@ -1200,8 +1389,11 @@ impl LiveLoop {
                 t_s: r.t_s(),
                 settling: r.settling(),
                 indexes: r.indexes(),
+                nominal: self.run_nominal.clone(),
             }),
             running,
+            calibration: self.calibration.clone(),
+            nominal: self.nominal_name.clone(),
             run_clock_s: self.run_clock.map(|(start, last)| last - start),
             ack_needed: self.ack_needed,
             config: self.config.clone(),
@@ -1253,6 +1445,8 @@ fn empty_snapshot(config: &ControllerConfig) -> Snapshot {
         foreign_by_id: Vec::new(),
         run: None,
         running: false,
+        calibration: None,
+        nominal: PLANT_NOMINAL.to_owned(),
         run_clock_s: None,
         ack_needed: false,
         config: config.clone(),
@@ -1382,6 +1576,7 @@ mod tests {
             source: Source::Builtin,
             plant: plant.clone(),
             nominal: None,
+            nominal_name: None,
             config: ControllerConfig::paper().unwrap(),
         };
         LiveLoop::on_link(BuiltinRig::new(&plant, SYNC_PERIOD_S).into(), &options)
@@ -1572,6 +1767,119 @@ mod tests {
         );
         assert_eq!(s.nodes[0].health, Health::Warning);
         assert_eq!(s.nodes[0].faults, vec!["stopped by a fault".to_owned()]);
+    }
+
+    /// A plan of a few simulated seconds, for the loop's own checks.
+    fn short_plan() -> Box<PlanSettings> {
+        Box::new(PlanSettings {
+            null_space_pa: vec![1.5e5, 3.0e5],
+            rings: vec![(2.5, 3)],
+            ramp_speeds_deg_s: vec![2.0, 4.0],
+            ..PlanSettings::default()
+        })
+    }
+
+    fn calibration(s: &Snapshot) -> CalibrationSnapshot {
+        s.calibration.clone().expect("a calibration")
+    }
+
+    #[test]
+    fn a_calibration_is_refused_during_a_run_and_stop_ends_it_with_every_node_stopped() {
+        let (mut live, handle) = builtin();
+        live.run_cycles(20).unwrap();
+        handle.send(Command::Start {
+            kind: ControllerKind::Diarc,
+            trajectory: Trajectory::paper_sine(),
+        });
+        live.run_cycles(10).unwrap();
+        handle.send(Command::Calibrate(short_plan()));
+        live.run_cycles(1).unwrap();
+        let s = handle.snapshot();
+        assert_eq!(
+            s.message.as_deref(),
+            Some("calibration refused: a run is going: Stop it before calibrating")
+        );
+        assert!(s.calibration.is_none());
+        handle.send(Command::Stop);
+        handle.send(Command::Calibrate(short_plan()));
+        live.run_cycles(500).unwrap();
+        let s = handle.snapshot();
+        assert!(s.run.is_none() && s.running, "{:?}", s.state);
+        let CalibrationSnapshot::Running(p) = calibration(&s) else {
+            panic!("{:?}", s.calibration)
+        };
+        assert!(p.fraction > 0.0 && p.plan_s > 0.9, "{p:?}");
+        // A Start waits for the calibration.
+        handle.send(Command::Start {
+            kind: ControllerKind::Diarc,
+            trajectory: Trajectory::paper_sine(),
+        });
+        live.run_cycles(1).unwrap();
+        assert_eq!(
+            handle.snapshot().message.as_deref(),
+            Some("a calibration is going: Stop it before starting again")
+        );
+        handle.send(Command::Stop);
+        live.run_cycles(5).unwrap();
+        let s = handle.snapshot();
+        assert_eq!(s.state, SessionState::EStopped);
+        assert!(s.ack_needed);
+        let CalibrationSnapshot::Failed(why) = calibration(&s) else {
+            panic!("{:?}", s.calibration)
+        };
+        assert!(
+            why.starts_with("calibration stopped on request at 1.0 s"),
+            "{why}"
+        );
+        let nmt = live
+            .sim()
+            .unwrap()
+            .with(|rig| rig.nodes().each_ref().map(|n| n.nmt_state()));
+        assert_eq!(nmt, [NmtState::Stopped; 3]);
+        handle.send(Command::Calibrate(short_plan()));
+        live.run_cycles(1).unwrap();
+        assert_eq!(
+            handle.snapshot().message.as_deref(),
+            Some("calibration refused: acknowledge the E-STOP before calibrating")
+        );
+    }
+
+    #[test]
+    fn a_calibration_runs_to_a_checked_nominal_file_that_the_next_start_uses() {
+        let (mut live, handle) = builtin();
+        live.run_cycles(20).unwrap();
+        handle.send(Command::Calibrate(short_plan()));
+        let mut fractions = Vec::new();
+        let done = loop {
+            live.run_cycles(1000).unwrap();
+            match calibration(&handle.snapshot()) {
+                CalibrationSnapshot::Running(p) => fractions.push(p.fraction),
+                CalibrationSnapshot::Done(done) => break done,
+                CalibrationSnapshot::Failed(why) => panic!("{why}"),
+            }
+            assert!(fractions.len() < 1000, "{fractions:?}");
+        };
+        assert!(fractions.windows(2).all(|w| w[0] < w[1]), "{fractions:?}");
+        eprintln!("{} s of plan", done.calibration.duration_s);
+        let s = handle.snapshot();
+        assert_eq!(s.state, SessionState::Holding);
+        assert!(!s.ack_needed);
+        assert!(!done.calibration.fit.estimates.is_empty());
+        assert!(!done.calibration.fit.pins.is_empty());
+        done.file.check("the fit").unwrap();
+        assert_eq!(s.nominal, PLANT_NOMINAL);
+        handle.send(Command::SetNominal {
+            file: Box::new(done.file.clone()),
+            name: "cal.toml".to_owned(),
+        });
+        handle.send(Command::Start {
+            kind: ControllerKind::Diarc,
+            trajectory: Trajectory::paper_sine(),
+        });
+        live.run_cycles(10).unwrap();
+        let s = handle.snapshot();
+        assert_eq!(s.nominal, "cal.toml");
+        assert_eq!(s.run.unwrap().nominal, "cal.toml");
     }
 
     #[test]

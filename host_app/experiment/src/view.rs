@@ -6,7 +6,9 @@
 //! edits is the controller's configuration, a posture it draws uses the
 //! plant's kinematics.
 
+pub use pamrig_control::calibration::plan::PlanSettings;
 pub use pamrig_control::config::{ControllerConfig, ControllerKind, FrictionVelocity};
+pub use pamrig_control::nominal_file::{Estimate, NominalFile, Pin};
 pub use pamrig_control::parameters::BETA_NAMES;
 pub use pamrig_control::trajectory::{DEFAULT_START_RAMP_S, Trajectory};
 pub use pamrig_control::workspace::Workspace;

@@ -779,8 +779,10 @@ impl Fit {
         s.push_str("fitted:\n");
         for e in &self.estimates {
             s.push_str(&format!(
-                "  {:<24} {:>12.5e} ± {:.1e}\n",
-                e.name, e.value, e.std_error
+                "  {:<24} {:>12} {}\n",
+                e.name,
+                e.value_text(),
+                e.std_error_text()
             ));
         }
         s.push_str(&format!(
