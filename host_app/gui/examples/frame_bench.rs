@@ -84,6 +84,7 @@ fn live_options(plant: &PlantFile) -> LiveOptions {
         source: Source::Builtin,
         plant: plant.clone(),
         nominal: None,
+        nominal_name: None,
         config: ControllerConfig::paper().unwrap(),
     }
 }

@@ -8,6 +8,7 @@ use std::time::Instant;
 use egui::{Color32, Key, RichText};
 use pamrig_experiment::view::{ControllerKind, Geometry, SessionState, Trajectory};
 
+use crate::calibration_panel::CalibrationPanel;
 use crate::gains::GainsEditor;
 use crate::history::History;
 use crate::node_panel::NodePanel;
@@ -17,7 +18,7 @@ use crate::settings::{Settings, TrajectoryForm, TrajectoryKind};
 use crate::sim_panel::SimForm;
 use crate::status::{Pending, RunStatus, RunWord};
 use pamrig_experiment::live::{
-    Command, Health, LiveHandle, LiveThread, Row, SYNC_PERIOD_S, Snapshot,
+    CalibrationSnapshot, Command, Health, LiveHandle, LiveThread, Row, SYNC_PERIOD_S, Snapshot,
 };
 
 /// Key under which the settings are stored.
@@ -65,6 +66,7 @@ pub struct PamrigApp {
     gains: GainsEditor,
     sim: SimForm,
     nodes: NodePanel,
+    calibration: CalibrationPanel,
     options: AppOptions,
     screenshot_requested: bool,
     start_pending: bool,
@@ -72,6 +74,8 @@ pub struct PamrigApp {
     control_message: Option<String>,
     /// The trajectory form as last checked, and the trajectory or why it is refused.
     form_checked: TrajectoryForm,
+    /// The nominal model the form was last checked against.
+    form_nominal: String,
     form: Result<Trajectory, String>,
     /// What the status line says this frame.
     status: RunStatus,
@@ -100,10 +104,11 @@ impl PamrigApp {
                 Err(_) => settings.config_toml = None,
             }
         }
-        let form = settings.trajectory.trajectory(live.workspace());
+        let form = settings.trajectory.trajectory(&live.workspace());
         let status = RunStatus::of(&snapshot, &settings, &form);
         Self {
             form_checked: settings.trajectory.clone(),
+            form_nominal: snapshot.nominal.clone(),
             form,
             status,
             start_pending: options.start_at_once,
@@ -117,6 +122,7 @@ impl PamrigApp {
             gains,
             sim: SimForm::default(),
             nodes: NodePanel::new(),
+            calibration: CalibrationPanel::default(),
             options,
             screenshot_requested: false,
             ui_time_ms: 0.0,
@@ -155,6 +161,18 @@ impl PamrigApp {
         self
     }
 
+    /// The Calibrate panel.
+    pub fn calibration_panel(&self) -> &CalibrationPanel {
+        &self.calibration
+    }
+
+    /// The app, its Calibrate panel running `plan` (a shorter one than
+    /// `pamrig calibrate`'s, for tests).
+    pub fn with_calibration_plan(mut self, plan: pamrig_experiment::view::PlanSettings) -> Self {
+        self.calibration.plan = plan;
+        self
+    }
+
     /// The app, its rolling plot window `window_s` wide.
     pub fn with_plot_window_s(mut self, window_s: f64) -> Self {
         self.settings.window_s = window_s;
@@ -176,9 +194,12 @@ impl PamrigApp {
     /// Checks the trajectory form (again if it changed: the workspace's
     /// check samples the whole trajectory) and the status that follows.
     fn check_form(&mut self) {
-        if self.settings.trajectory != self.form_checked {
+        if self.settings.trajectory != self.form_checked
+            || self.snapshot.nominal != self.form_nominal
+        {
             self.form_checked = self.settings.trajectory.clone();
-            self.form = self.settings.trajectory.trajectory(self.live.workspace());
+            self.form_nominal = self.snapshot.nominal.clone();
+            self.form = self.settings.trajectory.trajectory(&self.live.workspace());
         }
         self.status = RunStatus::of(&self.snapshot, &self.settings, &self.form);
     }
@@ -325,6 +346,11 @@ impl PamrigApp {
                 Some("the nodes have not all booted yet")
             } else if ack_needed {
                 Some("the nodes were sent to their safe state: Acknowledge first")
+            } else if matches!(
+                self.snapshot.calibration,
+                Some(CalibrationSnapshot::Running(_))
+            ) {
+                Some("a calibration is going: Stop it first")
             } else if self.form.is_err() {
                 Some("the trajectory is refused")
             } else {
@@ -427,6 +453,7 @@ impl PamrigApp {
                 Pending::Trajectory => {
                     format!("trajectory {}", self.settings.trajectory.kind.label())
                 }
+                Pending::Nominal => format!("nominal model {}", self.snapshot.nominal),
             })
             .collect();
         let pending = match running {
@@ -731,7 +758,7 @@ pub fn word_color(word: RunWord) -> Color32 {
     state_color(match word {
         RunWord::Booting => SessionState::Booting,
         RunWord::Idle => SessionState::Ready,
-        RunWord::Running => SessionState::Running,
+        RunWord::Running | RunWord::Calibrating => SessionState::Running,
         RunWord::Stopped => SessionState::Holding,
         RunWord::EStopped => SessionState::EStopped,
         RunWord::Faulted => SessionState::Faulted,
@@ -837,6 +864,11 @@ impl eframe::App for PamrigApp {
                                 };
                                 ui.label(RichText::new(text).small());
                             }
+                        });
+                    egui::CollapsingHeader::new("Calibration")
+                        .default_open(false)
+                        .show(ui, |ui| {
+                            self.calibration.ui(ui, &self.snapshot, &self.live);
                         });
                 });
             });

@@ -3,9 +3,11 @@
 //! The GUI never touches the session: it drains the loop's rows into its
 //! [`History`](history::History), reads the loop's snapshot and sends
 //! [`Command`](pamrig_experiment::live::Command)s; the node-settings window's SDO
-//! transfers are commands too, whose outcomes it drains each frame.
+//! transfers are commands too, whose outcomes it drains each frame, and so
+//! is the Calibrate panel's calibration.
 
 pub mod app;
+pub mod calibration_panel;
 pub mod frame_budget;
 pub mod gains;
 pub mod history;

@@ -1,6 +1,6 @@
 //! The run's state as the GUI tells it: one word, the acknowledgement, what waits for the next Start, what is refused, and the one-line status.
 
-use pamrig_experiment::live::Snapshot;
+use pamrig_experiment::live::{CalibrationSnapshot, Snapshot};
 use pamrig_experiment::view::{SessionState, Trajectory};
 
 use crate::settings::Settings;
@@ -14,6 +14,8 @@ pub enum RunWord {
     Idle,
     /// The controller runs.
     Running,
+    /// The calibration plan runs.
+    Calibrating,
     /// A run ended on Stop (valves held closed) or by a node reset.
     Stopped,
     /// Every node was stopped by the E-STOP.
@@ -25,6 +27,11 @@ pub enum RunWord {
 impl RunWord {
     /// The word of `snapshot`.
     pub fn of(snapshot: &Snapshot) -> Self {
+        if snapshot.state == SessionState::Running
+            && matches!(snapshot.calibration, Some(CalibrationSnapshot::Running(_)))
+        {
+            return Self::Calibrating;
+        }
         match snapshot.state {
             SessionState::Booting => Self::Booting,
             SessionState::Ready if snapshot.run.is_none() => Self::Idle,
@@ -41,6 +48,7 @@ impl RunWord {
             Self::Booting => "BOOTING",
             Self::Idle => "IDLE",
             Self::Running => "RUNNING",
+            Self::Calibrating => "CALIBRATING",
             Self::Stopped => "STOPPED",
             Self::EStopped => "E-STOPPED",
             Self::Faulted => "FAULTED",
@@ -55,6 +63,8 @@ pub enum Pending {
     Controller,
     /// The trajectory form gives another trajectory.
     Trajectory,
+    /// Another nominal model was saved or loaded.
+    Nominal,
 }
 
 impl Pending {
@@ -63,6 +73,7 @@ impl Pending {
         match self {
             Self::Controller => "controller",
             Self::Trajectory => "trajectory",
+            Self::Nominal => "nominal",
         }
     }
 }
@@ -81,6 +92,9 @@ pub struct RunStatus {
     /// Why the trajectory form is refused, in the words of the check
     /// `pamrig run` makes (`None`: it is accepted).
     pub refused: Option<String>,
+    /// The calibration: `none`, the fraction of its plan done while it
+    /// runs (`0.421`), `done` or `failed`.
+    pub calibration: String,
 }
 
 impl RunStatus {
@@ -95,18 +109,28 @@ impl RunStatus {
             if form.as_ref().is_ok_and(|t| *t != run.trajectory) {
                 pending.push(Pending::Trajectory);
             }
+            if snapshot.nominal != run.nominal {
+                pending.push(Pending::Nominal);
+            }
         }
+        let calibration = match &snapshot.calibration {
+            None => "none".to_owned(),
+            Some(CalibrationSnapshot::Running(p)) => format!("{:.3}", p.fraction),
+            Some(CalibrationSnapshot::Done(_)) => "done".to_owned(),
+            Some(CalibrationSnapshot::Failed(_)) => "failed".to_owned(),
+        };
         Self {
             word: RunWord::of(snapshot),
             run_clock_s: snapshot.run_clock_s,
             ack_needed: snapshot.ack_needed,
             pending,
             refused: form.as_ref().err().cloned(),
+            calibration,
         }
     }
 
     /// The one-line, machine-readable status, e.g.
-    /// `state: RUNNING run_s=12.34 ack=none pending=controller refused=none`.
+    /// `state: RUNNING run_s=12.34 ack=none pending=controller refused=none calibration=none`.
     pub fn line(&self) -> String {
         let run_s = self
             .run_clock_s
@@ -124,8 +148,9 @@ impl RunStatus {
             "none"
         };
         format!(
-            "state: {} run_s={run_s} ack={ack} pending={pending} refused={refused}",
-            self.word.name()
+            "state: {} run_s={run_s} ack={ack} pending={pending} refused={refused} calibration={}",
+            self.word.name(),
+            self.calibration
         )
     }
 }

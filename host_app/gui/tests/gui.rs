@@ -11,9 +11,10 @@ use egui::{Key, Modifiers};
 use egui_kittest::kittest::{NodeT as _, Queryable};
 use egui_kittest::{Harness, SnapshotOptions};
 use pamrig_control::config::ControllerConfig;
+use pamrig_experiment::live::CalibrationSnapshot;
 use pamrig_experiment::live::{LiveLoop, LiveOptions, SYNC_PERIOD_S, Source};
 use pamrig_experiment::stepper::Nominal;
-use pamrig_experiment::view::{ControllerKind, Trajectory};
+use pamrig_experiment::view::{ControllerKind, NominalFile, PlanSettings, Trajectory};
 use pamrig_gui::{AppOptions, PamrigApp};
 use pamrig_protocol::NmtState;
 use pamrig_session::{BuiltinRig, SessionState};
@@ -43,6 +44,7 @@ impl Rig<'_> {
             source: Source::Builtin,
             plant: plant.clone(),
             nominal: None,
+            nominal_name: None,
             config: ControllerConfig::paper().unwrap(),
         };
         let (mut live, handle) = LiveLoop::on_link(link.into(), &options);
@@ -57,7 +59,10 @@ impl Rig<'_> {
         };
         let ui = Harness::builder()
             .with_size(egui::vec2(width, 920.0))
-            .build_eframe(move |_cc| PamrigApp::new(handle, None, app_options, None));
+            .build_eframe(move |_cc| {
+                PamrigApp::new(handle, None, app_options, None)
+                    .with_calibration_plan(short_calibration_plan())
+            });
         let mut rig = Rig { live, ui };
         rig.frame();
         rig
@@ -85,6 +90,14 @@ impl Rig<'_> {
 
     fn click(&mut self, label: &str) {
         self.ui.get_by_label(label).click();
+        self.frame();
+    }
+
+    /// Clicks the widget labelled `label` as a screen reader does: it may
+    /// be below the fold of the left panel.
+    fn press(&mut self, label: &str) {
+        let node = self.ui.get_by_label(label);
+        node.click_accesskit();
         self.frame();
     }
 
@@ -189,6 +202,16 @@ impl Rig<'_> {
         self.frame();
         // Widgets drawn before the field see the new text in the next frame.
         self.frame();
+    }
+}
+
+/// A calibration plan of a minute or so of simulated time (the full one is ten).
+fn short_calibration_plan() -> PlanSettings {
+    PlanSettings {
+        null_space_pa: vec![1.5e5, 3.0e5],
+        rings: vec![(2.5, 3)],
+        ramp_speeds_deg_s: vec![2.0, 4.0],
+        ..PlanSettings::default()
     }
 }
 
@@ -895,7 +918,7 @@ fn an_amplitude_beyond_the_workspace_is_refused_in_the_words_of_the_cli() {
     assert!(why.contains("30.00°"), "{why}");
     rig.ui.get_by_label(&format!("refused: {why}"));
     assert!(
-        rig.status_line().ends_with(" refused=trajectory"),
+        rig.status_line().contains(" refused=trajectory "),
         "{}",
         rig.status_line()
     );
@@ -903,7 +926,7 @@ fn an_amplitude_beyond_the_workspace_is_refused_in_the_words_of_the_cli() {
     rig.type_into("amplitude θx, °", "4");
     assert!(rig.ui.query_by_label_contains("refused:").is_none());
     assert!(
-        rig.status_line().ends_with(" refused=none"),
+        rig.status_line().contains(" refused=none "),
         "{}",
         rig.status_line()
     );
@@ -967,5 +990,183 @@ fn nothing_in_the_connection_bar_overlaps_while_recording_with_the_frame_time_sh
             );
         }
     }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The status line's `calibration=` value.
+fn calibration_word(rig: &Rig) -> String {
+    let line = rig.status_line();
+    line.split(' ')
+        .find_map(|w| w.strip_prefix("calibration="))
+        .unwrap_or_default()
+        .to_owned()
+}
+
+/// The Calibrate panel opened, Calibrate clicked.
+fn calibrating() -> Rig<'static> {
+    let mut rig = Rig::new();
+    rig.press("Calibration");
+    assert!(rig.is_enabled("Calibrate"));
+    assert!(!rig.is_enabled("Stop calibration"));
+    rig.press("Calibrate");
+    rig
+}
+
+#[test]
+fn the_calibrate_panel_shows_progress_and_time_left_and_stop_sends_every_node_to_its_safe_state() {
+    let mut rig = calibrating();
+    rig.run_s(2.0);
+    assert!(
+        rig.status_line().starts_with("state: CALIBRATING "),
+        "{}",
+        rig.status_line()
+    );
+    let first: f64 = calibration_word(&rig).parse().unwrap();
+    assert!(first > 0.0, "{}", rig.status_line());
+    assert_eq!(rig.rig_nmt(), vec![NmtState::Operational; 3]);
+    let left = rig.ui.get_by_label_contains("time left").value().unwrap();
+    rig.run_s(3.0);
+    let later: f64 = calibration_word(&rig).parse().unwrap();
+    assert!(later > first, "{first} then {later}");
+    assert_ne!(
+        rig.ui.get_by_label_contains("time left").value().unwrap(),
+        left
+    );
+    // Start and a second Calibrate wait for this one.
+    assert!(!rig.is_enabled("Start"));
+    assert!(!rig.is_enabled("Calibrate"));
+    rig.press("Stop calibration");
+    rig.run_s(0.1);
+    assert_eq!(rig.rig_nmt(), vec![NmtState::Stopped; 3]);
+    assert!(
+        rig.status_line().starts_with("state: E-STOPPED "),
+        "{}",
+        rig.status_line()
+    );
+    assert_eq!(calibration_word(&rig), "failed");
+    rig.ui
+        .get_by_label_contains("calibration stopped on request at 5.0 s of the plan");
+    assert!(!rig.is_enabled("Calibrate"));
+}
+
+#[test]
+fn the_estop_ends_a_calibration_too() {
+    let mut rig = calibrating();
+    rig.run_s(1.0);
+    assert_eq!(
+        calibration_word(&rig).parse::<f64>().map(|f| f > 0.0),
+        Ok(true)
+    );
+    rig.click("E-STOP");
+    rig.run_s(0.1);
+    assert_eq!(rig.rig_nmt(), vec![NmtState::Stopped; 3]);
+    assert_eq!(calibration_word(&rig), "failed");
+    rig.ui
+        .get_by_label_contains("calibration stopped by the E-STOP at 1.0 s of the plan");
+}
+
+#[test]
+fn a_completed_calibration_shows_its_fit_and_save_writes_a_file_that_reads_back_and_is_used_next() {
+    let dir = std::env::temp_dir().join(format!("pamrig-gui-calibrate-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("cal.toml");
+    let _ = std::fs::remove_file(&path);
+    let mut rig = calibrating();
+    let mut runs = 0;
+    while calibration_word(&rig) != "done" {
+        assert_ne!(calibration_word(&rig), "failed", "{}", rig.status_line());
+        rig.run_s(10.0);
+        runs += 1;
+        assert!(runs < 60, "{}", rig.status_line());
+    }
+    rig.settle_layout();
+    let Some(CalibrationSnapshot::Done(done)) = rig.ui.state().snapshot().calibration.clone()
+    else {
+        panic!("not done")
+    };
+    assert!(
+        rig.status_line().starts_with("state: STOPPED "),
+        "{}",
+        rig.status_line()
+    );
+    // Each estimate with its standard error, in the words `pamrig calibrate` prints.
+    for e in &done.calibration.fit.estimates {
+        rig.ui.get_by_label(&e.name);
+        assert!(
+            rig.ui
+                .query_all_by_label(&e.std_error_text())
+                .next()
+                .is_some(),
+            "{e:?}"
+        );
+    }
+    rig.ui.get_by_label("not identifiable, pinned");
+    let small = egui::TextStyle::Small.resolve(&rig.ui.ctx.global_style());
+    for p in &done.calibration.fit.pins {
+        let text = pamrig_gui::calibration_panel::drawable_text(&rig.ui.ctx, &small, &p.text());
+        assert!(text.contains(" -> "), "{text}");
+        rig.ui.get_by_label(&text);
+    }
+    rig.ui.get_by_label("plant file's nominal");
+    rig.type_into("save to", &path.display().to_string());
+    rig.press("Save");
+    let read = NominalFile::load(&path).unwrap();
+    assert_eq!(read, done.file);
+    rig.run_s(0.02);
+    rig.ui.get_by_label(&path.display().to_string());
+    rig.ui.get_by_label_contains("wrote ");
+    // Saved again: the file is there, it is not replaced unless asked.
+    std::fs::write(&path, "kept").unwrap();
+    rig.press("Save");
+    rig.ui.get_by_label_contains("exists: not overwritten");
+    assert_eq!(std::fs::read_to_string(&path).unwrap(), "kept");
+    rig.press("overwrite");
+    rig.press("Save");
+    assert_eq!(NominalFile::load(&path).unwrap(), done.file);
+    // The next Start runs on it.
+    rig.click("Start");
+    rig.run_s(0.5);
+    let run = rig.ui.state().snapshot().run.clone().unwrap();
+    assert_eq!(run.nominal, path.display().to_string());
+    assert!(
+        rig.status_line().contains(" pending=none "),
+        "{}",
+        rig.status_line()
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn load_refuses_a_garbage_nominal_file_in_the_words_of_nominal_and_takes_a_good_one() {
+    let dir = std::env::temp_dir().join(format!("pamrig-gui-load-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let garbage = dir.join("garbage.toml");
+    std::fs::write(&garbage, "this is = not [a nominal file").unwrap();
+    let mut rig = Rig::new();
+    rig.click("Start");
+    rig.run_s(0.5);
+    rig.press("Calibration");
+    // Refused during a run, in words.
+    assert!(!rig.is_enabled("Calibrate"));
+    rig.type_into("nominal file", &garbage.display().to_string());
+    rig.press("Load");
+    let why = NominalFile::load(&garbage).unwrap_err().to_string();
+    assert!(why.contains("garbage.toml"), "{why}");
+    rig.ui.get_by_label(&why);
+    rig.ui.get_by_label("plant file's nominal");
+    // A good one is the next Start's: pending while the run goes on.
+    let plant = PlantFile::ideal_plant().unwrap();
+    let good = dir.join("good.toml");
+    let file = NominalFile::uncorrected(&plant.nominal, "test");
+    std::fs::write(&good, file.to_toml().unwrap()).unwrap();
+    rig.type_into("nominal file", &good.display().to_string());
+    rig.press("Load");
+    rig.run_s(0.1);
+    rig.ui.get_by_label(&good.display().to_string());
+    assert!(
+        rig.status_line().contains(" pending=nominal "),
+        "{}",
+        rig.status_line()
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
