@@ -241,8 +241,19 @@ pub(crate) fn run(args: CampaignArgs, out: impl Write) -> anyhow::Result<()> {
             .display()
     );
     if !file.complete {
+        // The summary so far, marked incomplete, beside the finished runs.
+        let summary = Summary {
+            complete: false,
+            ..summarise(&identity, &results)
+        };
+        let text = summary
+            .to_json()
+            .context("serialising the summary so far")?;
+        let path = dir.join(SUMMARY_FILE);
+        pamrig_experiment::campaign::write_atomically(&path, &text)?;
+        print_summary(&summary, args.json, out)?;
         return Err(crate::signals::StoppedOnRequest(format!(
-            "campaign INCOMPLETE, stopped on request: {} of {tasks} runs finished and are kept in {}",
+            "campaign INCOMPLETE, stopped on request: {} of {tasks} runs finished and are kept in {}, with the summary so far",
             results.len(),
             dir.display()
         ))

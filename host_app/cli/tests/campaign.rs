@@ -368,7 +368,7 @@ fn only_k_writes_the_plant_the_campaign_draws_for_k() {
 }
 
 #[test]
-fn ctrl_c_stops_the_campaign_and_keeps_what_finished() {
+fn ctrl_c_stops_the_campaign_keeps_what_finished_and_prints_and_writes_the_summary_so_far() {
     let root = scratch("sigint");
     let out = root.join("out");
     let child = Command::new(env!("CARGO_BIN_EXE_pamrig"))
@@ -387,6 +387,7 @@ fn ctrl_c_stops_the_campaign_and_keeps_what_finished() {
             out.to_str().unwrap(),
         ])
         .args(SHORT)
+        .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
@@ -422,5 +423,15 @@ fn ctrl_c_stops_the_campaign_and_keeps_what_finished() {
     );
     let file: serde_json::Value = serde_json::from_str(&read(&out.join("campaign.json"))).unwrap();
     assert_eq!(file["complete"], false);
-    assert!(!out.join("summary.json").exists());
+    // The summary of the runs kept, marked incomplete, printed and written.
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(stdout.contains("INCOMPLETE"), "{stdout}");
+    assert!(
+        stdout.contains(&format!("diarc: {n} runs, ")),
+        "{n} runs kept: {stdout}"
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&read(&out.join("summary.json"))).unwrap();
+    assert_eq!(summary["complete"], false);
+    assert_eq!(summary["controllers"]["diarc"]["runs"], n as u64);
 }

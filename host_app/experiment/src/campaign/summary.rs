@@ -73,6 +73,21 @@ pub struct Summary {
     pub identity: Identity,
     /// Per controller, by name.
     pub controllers: BTreeMap<String, ControllerSummary>,
+    /// Whether every run of the campaign (or shard) is in it: `false` for
+    /// the summary so far of a campaign stopped on request. Written only
+    /// when `false`, so a whole campaign's file is as it always was.
+    #[serde(default = "yes", skip_serializing_if = "is_true")]
+    pub complete: bool,
+}
+
+fn yes() -> bool {
+    true
+}
+
+// serde's `skip_serializing_if` passes a reference.
+#[allow(clippy::trivially_copy_pass_by_ref)]
+fn is_true(b: &bool) -> bool {
+    *b
 }
 
 /// The nearest-rank `q` quantile of sorted `v` (not empty).
@@ -92,6 +107,7 @@ pub fn summarise(identity: &Identity, results: &[PlantResult]) -> Summary {
     Summary {
         identity: identity.clone(),
         controllers,
+        complete: true,
     }
 }
 
@@ -150,7 +166,11 @@ impl Summary {
             .iter()
             .filter_map(|c| self.controllers.get_key_value(c.name()).map(|(k, _)| k))
             .collect();
-        let mut s = format!("{:<12}", "index");
+        let mut s = String::new();
+        if !self.complete {
+            s += "INCOMPLETE: the summary of the runs finished so far\n";
+        }
+        s += &format!("{:<12}", "index");
         for n in &names {
             s += &format!(" {:>34}", format!("{n}: median / p90 / worst (k)"));
         }
@@ -254,5 +274,27 @@ mod tests {
             summarise(&identity(), &rs).to_json().unwrap(),
             summarise(&identity(), &reversed).to_json().unwrap()
         );
+    }
+
+    #[test]
+    fn only_an_incomplete_summary_says_complete_false_and_it_reads_back() {
+        let rs: Vec<_> = (0..3)
+            .map(|k| result(k, ControllerKind::Diarc, k as f64))
+            .collect();
+        let whole = summarise(&identity(), &rs);
+        assert!(!whole.to_json().unwrap().contains("\"complete\""));
+        assert!(!whole.table().contains("INCOMPLETE"));
+        let partial = Summary {
+            complete: false,
+            ..whole
+        };
+        let text = partial.to_json().unwrap();
+        assert!(text.contains("\"complete\": false"), "{text}");
+        assert!(partial.table().starts_with("INCOMPLETE"));
+        let back: Summary = serde_json::from_str(&text).unwrap();
+        assert_eq!(back, partial);
+        let read_whole: Summary =
+            serde_json::from_str(&summarise(&identity(), &rs).to_json().unwrap()).unwrap();
+        assert!(read_whole.complete);
     }
 }
