@@ -37,6 +37,12 @@ pub(crate) struct GuiArgs {
     /// When to take the screenshot, s after the window opens.
     #[arg(long, value_name = "N", default_value_t = 5.0, requires = "screenshot")]
     screenshot_after_s: f64,
+    /// Write the status line, the file being recorded and where the Start,
+    /// E-STOP, Acknowledge and Record buttons are (pixels in the window) to
+    /// FILE as one JSON object whenever they change, renamed into place, for
+    /// a script that drives the window.
+    #[arg(long, value_name = "FILE")]
+    status_file: Option<PathBuf>,
     /// Real-time scheduling of the control thread (the window keeps the normal one).
     #[command(flatten)]
     rt: crate::rt_args::RtArgs,
@@ -80,6 +86,7 @@ pub(crate) fn run(args: GuiArgs) -> anyhow::Result<()> {
         config_from_file: args.config.is_some(),
         show_frame_time: true,
         close_on: Some(signals.shared()),
+        status_file: args.status_file,
     };
     let live = LiveOptions {
         source: match args.can {

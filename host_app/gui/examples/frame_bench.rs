@@ -96,6 +96,7 @@ fn app_options(plant: &PlantFile, screenshot: Option<ScreenshotPlan>) -> AppOpti
         config_from_file: true,
         show_frame_time: true,
         close_on: None,
+        status_file: None,
     }
 }
 

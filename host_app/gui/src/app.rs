@@ -16,6 +16,7 @@ use crate::posture::{theta_plane_ui, top_view_ui};
 use crate::settings::{Settings, TrajectoryForm, TrajectoryKind};
 use crate::sim_panel::SimForm;
 use crate::status::{Pending, RunStatus, RunWord};
+use crate::status_file::{Button, ButtonRects, StatusFile};
 use pamrig_experiment::live::{
     Command, Health, LiveHandle, LiveThread, Row, SYNC_PERIOD_S, Snapshot,
 };
@@ -50,6 +51,9 @@ pub struct AppOptions {
     /// Close the window, as its close button does, once this is raised (a
     /// signal to the process): the loop then stops the nodes and closes the recording.
     pub close_on: Option<Arc<AtomicBool>>,
+    /// Write the status line and the main buttons' places to this file
+    /// whenever they change ([`crate::status_file`]), for a script.
+    pub status_file: Option<PathBuf>,
 }
 
 /// The pamrig desktop GUI.
@@ -75,6 +79,9 @@ pub struct PamrigApp {
     form: Result<Trajectory, String>,
     /// What the status line says this frame.
     status: RunStatus,
+    /// Where the main buttons were drawn, and the file they go to.
+    buttons: ButtonRects,
+    status_file: Option<StatusFile>,
 }
 
 impl PamrigApp {
@@ -107,6 +114,8 @@ impl PamrigApp {
             form,
             status,
             start_pending: options.start_at_once,
+            buttons: ButtonRects::default(),
+            status_file: options.status_file.clone().map(StatusFile::new),
             live,
             thread,
             snapshot,
@@ -204,7 +213,7 @@ impl PamrigApp {
         let s = &self.snapshot;
         let status = &self.status;
         let ui_time_ms = self.options.show_frame_time.then_some(self.ui_time_ms);
-        let mut estop_clicked = false;
+        let mut estop_response = None;
         // The right side first: what the left side holds is truncated before
         // it reaches the E-STOP button or the frame time.
         egui::containers::Sides::new()
@@ -299,20 +308,20 @@ impl PamrigApp {
                     )
                     .fill(Color32::from_rgb(200, 30, 30))
                     .min_size(egui::vec2(150.0, 40.0));
-                    if ui
-                        .add(estop)
-                        .on_hover_text("Every node to its safe state (Esc)")
-                        .clicked()
-                    {
-                        estop_clicked = true;
-                    }
+                    estop_response = Some(
+                        ui.add(estop)
+                            .on_hover_text("Every node to its safe state (Esc)"),
+                    );
                     if let Some(ms) = ui_time_ms {
                         ui.label(RichText::new(format!("ui {ms:.1} ms")).small().weak());
                     }
                 },
             );
-        if estop_clicked {
-            self.estop();
+        if let Some(estop) = estop_response {
+            self.buttons.note(Button::EStop, &estop);
+            if estop.clicked() {
+                self.estop();
+            }
         }
     }
 
@@ -333,6 +342,7 @@ impl PamrigApp {
             let start = ui
                 .add_enabled(why_not.is_none(), egui::Button::new("Start"))
                 .on_disabled_hover_text(why_not.unwrap_or_default());
+            self.buttons.note(Button::Start, &start);
             if start.clicked() {
                 self.start();
             }
@@ -347,13 +357,13 @@ impl PamrigApp {
                 SessionState::Faulted => "the fault",
                 _ => "the E-STOP",
             };
-            if ui
+            let ack = ui
                 .add_enabled(ack_needed, egui::Button::new("Acknowledge"))
                 .on_hover_text(format!(
                     "The nodes were sent to their safe state by {what}: acknowledge it to allow Start"
-                ))
-                .clicked()
-            {
+                ));
+            self.buttons.note(Button::Acknowledge, &ack);
+            if ack.clicked() {
                 self.control_message = None;
                 self.live.send(Command::Acknowledge);
             }
@@ -461,17 +471,19 @@ impl PamrigApp {
                 .labelled_by(label.id);
             match &self.snapshot.recording {
                 None => {
-                    if ui
+                    let record = ui
                         .button("Record")
-                        .on_hover_text("Record the bus to this MCAP file")
-                        .clicked()
-                    {
+                        .on_hover_text("Record the bus to this MCAP file");
+                    self.buttons.note(Button::Record, &record);
+                    if record.clicked() {
                         let path = PathBuf::from(self.settings.record_path.trim());
                         self.live.send(Command::Record(Some(path)));
                     }
                 }
                 Some(_) => {
-                    if ui.button("Stop recording").clicked() {
+                    let stop = ui.button("Stop recording");
+                    self.buttons.note(Button::Record, &stop);
+                    if stop.clicked() {
                         self.live.send(Command::Record(None));
                     }
                 }
@@ -859,6 +871,25 @@ impl eframe::App for PamrigApp {
         });
         self.nodes.ui(&ctx, &self.live);
         self.take_screenshot_if_due(&ctx);
+        if let Some(file) = &mut self.status_file {
+            let text = crate::status_file::contents(
+                &self.status,
+                self.snapshot.recording.as_deref(),
+                self.snapshot
+                    .run
+                    .as_ref()
+                    .map(|r| crate::status_file::RunProgress {
+                        t_s: r.t_s,
+                        settling: r.settling,
+                    }),
+                &self.buttons,
+                ctx.pixels_per_point(),
+            );
+            // The window goes on without it: said once, on the terminal.
+            if let Some(why) = file.update(text) {
+                eprintln!("{why}");
+            }
+        }
         let ms = began.elapsed().as_secs_f64() * 1e3;
         self.ui_time_ms += (ms - self.ui_time_ms) * 0.05;
     }

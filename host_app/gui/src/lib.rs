@@ -16,6 +16,7 @@ pub mod posture;
 pub mod settings;
 pub mod sim_panel;
 pub mod status;
+pub mod status_file;
 
 mod window;
 

@@ -54,6 +54,7 @@ impl Rig<'_> {
             config_from_file: true,
             show_frame_time,
             close_on: None,
+            status_file: None,
         };
         let ui = Harness::builder()
             .with_size(egui::vec2(width, 920.0))
