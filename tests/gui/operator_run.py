@@ -288,7 +288,7 @@ def main():
         if window.proc.poll() is None:
             window.proc.kill()
             window.proc.wait()
-        sys.exit(f"operator_run: {e}")
+        sys.exit(f"operator_run: {e} (the window's stderr and status file are kept in {work})")
     finally:
         window.stderr.close()
     shutil.rmtree(work, ignore_errors=True)
