@@ -3,7 +3,7 @@
 
 Usage (under an X server, e.g. `xvfb-run -a -s "-screen 0 1600x1000x24"`):
 
-    tests/gui/operator_run.py PAMRIG [--shots DIR]
+    tests/gui/operator_run.py PAMRIG [--shots DIR] [--atspi]
 
 It opens `PAMRIG gui --status-file FILE` on the built-in simulated rig in a
 scratch folder (its own HOME, so no saved settings apply), finds the window
@@ -21,6 +21,11 @@ fails, saying what it saw, when a state is wrong:
   report       `PAMRIG report` on that recording makes its figures
 
 then Ctrl-C (SIGINT) closes the window: exit status 130.
+
+With --atspi (under `dbus-run-session`, with at-spi2-core and PyGObject's
+Atspi) each state is also read from the window's accessibility tree, which
+eframe's AccessKit adapter publishes over AT-SPI: the status line's label
+there must give the same state and ack as the file.
 
 With --shots DIR a PNG of the window (at most 1280 px wide) is saved after
 each step, and the report's tracking figure after the last: the frames of
@@ -156,6 +161,63 @@ class Window:
             raise Failure(f"pamrig gui did not say it stopped the nodes: {self.stderr_text()}")
 
 
+class AccessibilityTree:
+    """The window's AccessKit tree over AT-SPI: its status line's label."""
+
+    def __init__(self):
+        import gi
+        gi.require_version("Atspi", "2.0")
+        from gi.repository import Atspi
+        self.atspi = Atspi
+        # An adapter publishes its tree only while an assistive technology
+        # says it is there: say so on this session's accessibility bus.
+        for prop in ("IsEnabled", "ScreenReaderEnabled"):
+            subprocess.run(["gdbus", "call", "--session", "--dest", "org.a11y.Bus",
+                            "--object-path", "/org/a11y/bus", "--method",
+                            "org.freedesktop.DBus.Properties.Set", "org.a11y.Status", prop, "<true>"],
+                           check=True, capture_output=True)
+
+    def status_line(self):
+        """The label that reads `state: …`, or None."""
+        desktop = self.atspi.get_desktop(0)
+        for i in range(desktop.get_child_count()):
+            app = desktop.get_child_at_index(i)
+            if app is not None and app.get_name() == "pamrig":
+                found = self._find(app, 0)
+                if found:
+                    return found
+        return None
+
+    def _find(self, node, depth):
+        if node is None or depth > 12:
+            return None
+        try:
+            name = node.get_name() or ""
+            if name.startswith("state: "):
+                return name
+            for i in range(node.get_child_count()):
+                found = self._find(node.get_child_at_index(i), depth + 1)
+                if found:
+                    return found
+        except Exception:  # a node gone while it is walked
+            return None
+        return None
+
+    def agrees(self, window, timeout_s=STATE_TIMEOUT_S):
+        """Waits until the tree's status line gives the file's state and ack."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            want = window.read()
+            line = self.status_line()
+            if line is not None:
+                words = dict(w.partition("=")[::2] for w in line.split()[2:])
+                if line.split()[1] == want["state"] and words.get("ack") == want["ack"]:
+                    return line
+            if time.monotonic() > deadline:
+                raise Failure(f"the accessibility tree's status line {line!r} never gave {want['status']!r}")
+            time.sleep(POLL_S)
+
+
 def run_s(status):
     value = status.get("run_s", "-")
     return None if value == "-" else float(value)
@@ -255,6 +317,8 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("pamrig", help="the pamrig program")
     parser.add_argument("--shots", metavar="DIR", help="save a PNG after each step into DIR")
+    parser.add_argument("--atspi", action="store_true",
+                        help="also read each state from the window's accessibility tree over AT-SPI")
     args = parser.parse_args()
     if not os.environ.get("DISPLAY"):
         sys.exit("operator_run: no DISPLAY: run it under an X server (xvfb-run)")
@@ -266,13 +330,15 @@ def main():
         os.makedirs(args.shots, exist_ok=True)
     work = tempfile.mkdtemp(prefix="pamrig-operator-run-")
     began = time.monotonic()
+    tree = AccessibilityTree() if args.atspi else None
     window = Window(pamrig, work)
     ctx = {}
     try:
         window.find()
         for i, (name, _, step) in enumerate(STEPS, start=1):
             step(window, ctx)
-            print(f"{name}: {window.read()['status']} ({time.monotonic() - began:.1f} s)", flush=True)
+            said = f"; the accessibility tree says {tree.agrees(window)!r}" if tree else ""
+            print(f"{name}: {window.read()['status']}{said} ({time.monotonic() - began:.1f} s)", flush=True)
             if args.shots:
                 path = os.path.join(args.shots, f"{i:02d}-{name}.png")
                 if name == "report":
