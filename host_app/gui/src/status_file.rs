@@ -5,7 +5,7 @@
 //! half of it):
 //!
 //! ```json
-//! {"status": "state: RUNNING run_s=3.10 ack=none pending=none refused=none",
+//! {"status": "state: RUNNING run_s=3.10 ack=none pending=none refused=none calibration=none",
 //!  "recording": null, "run": {"t_s": 1.2, "settling": false},
 //!  "buttons": {"start": {"x": 12, "y": 80, "w": 44, "h": 20, "enabled": false,
 //!                        "pointer": false}, …}}
@@ -186,6 +186,7 @@ mod tests {
             ack_needed: true,
             pending: Vec::new(),
             refused: None,
+            calibration: "none".to_owned(),
         }
     }
 
@@ -214,7 +215,7 @@ mod tests {
         let v: serde_json::Value = serde_json::from_str(&text).unwrap();
         assert_eq!(
             v["status"],
-            "state: E-STOPPED run_s=4.50 ack=needed pending=none refused=none"
+            "state: E-STOPPED run_s=4.50 ack=needed pending=none refused=none calibration=none"
         );
         assert_eq!(v["recording"], "a.mcap");
         assert_eq!(
