@@ -203,10 +203,8 @@ impl PressureLoop {
         setpoint: &ActiveSetpoint,
         applied_duty: f32,
     ) -> f32 {
-        let (_, dt) = self.observe_dt(now_us, p_pa, x_m, applied_duty);
-        let p_d = self.p_d_at(now_us, setpoint);
-        self.add_to_window(p_pa, p_d, dt);
-        p_d
+        self.observe_into_window(now_us, p_pa, x_m, setpoint, applied_duty)
+            .1
     }
 
     /// The period's last tick of the per-period duty: the duty from the
@@ -220,12 +218,27 @@ impl PressureLoop {
         setpoint: &ActiveSetpoint,
         applied_duty: f32,
     ) -> LoopOutput {
-        let (x_dot, dt) = self.observe_dt(now_us, p_pa, x_m, applied_duty);
-        let p_d = self.p_d_at(now_us, setpoint);
-        self.add_to_window(p_pa, p_d, dt);
+        let (x_dot, _) = self.observe_into_window(now_us, p_pa, x_m, setpoint, applied_duty);
         let w = core::mem::take(&mut self.window);
         let n = w.ticks.max(1) as f32;
         self.control(w.p_sum / n, w.p_d_sum / n, x_m, x_dot, w.dt_sum, setpoint)
+    }
+
+    /// A tick of the per-period duty: the estimator and the velocity filter
+    /// follow the reading, the pressure and p_d join the period's sums.
+    /// Returns ẋ and p_d.
+    fn observe_into_window(
+        &mut self,
+        now_us: u64,
+        p_pa: f32,
+        x_m: f32,
+        setpoint: &ActiveSetpoint,
+        applied_duty: f32,
+    ) -> (f32, f32) {
+        let (x_dot, dt) = self.observe_dt(now_us, p_pa, x_m, applied_duty);
+        let p_d = self.p_d_at(now_us, setpoint);
+        self.add_to_window(p_pa, p_d, dt);
+        (x_dot, p_d)
     }
 
     fn add_to_window(&mut self, p_pa: f32, p_d: f32, dt: f32) {

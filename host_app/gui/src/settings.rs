@@ -99,7 +99,9 @@ impl TrajectoryForm {
             if v.is_finite() && v > 0.0 {
                 Ok(())
             } else {
-                Err(format!("{label} = {v}: must be a positive number of seconds"))
+                Err(format!(
+                    "{label} = {v}: must be a positive number of seconds"
+                ))
             }
         };
         let finite = |label: &str, v: [f64; 2]| {
