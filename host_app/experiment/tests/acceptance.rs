@@ -257,13 +257,10 @@ fn a_lower_supply_costs_at_most_a_quarter_of_l2() {
     }
 }
 
-/// Dither on length transducer 1 for 1 s at 55 s, after calibration: from 5 s after it ends
-/// the largest error is what the same run without the dither has, within 25 % (measured:
-/// default 0.045 against 0.039°, variant B 0.067 against 0.073°), so no oscillation is left
-/// and the estimator has recovered from the corrupted samples. Met there; not on variant A
-/// (0.048 against 0.034°, held at 1.5×: no oscillation, the estimator still relearning).
-#[test]
-fn the_error_returns_to_its_band_after_dither() {
+/// Dither on length transducer 1 for 1 s at 55 s of the calibrated plant `name`'s 75 s sine:
+/// the largest |e| over 61–75 s with the dither, the same without it, and the largest during
+/// the dither, degrees.
+fn dither_recovery(name: &str) -> (f64, f64, f64) {
     // The largest |e| of a trace between two trajectory times, degrees.
     fn band(r: &RunResult, from: f64, to: f64) -> f64 {
         r.trace
@@ -277,30 +274,55 @@ fn the_error_returns_to_its_band_after_dither() {
             .fold(0.0, f64::max)
             .to_degrees()
     }
+    let mut calm = spec_calibrated(paper_sine(15.0), name, 75.0);
+    calm.trace_every = 1;
+    let mut dithered = calm.clone();
+    let calm = run(&calm);
+    // Plant time = trajectory time + the settle, the same in both runs
+    // up to the dither: the dither is at 55..56 s of the trajectory.
+    let start_s = calm.settle_s + 55.0;
+    dithered.plant.faults.push(FaultSpec::LengthDither {
+        muscle: 1,
+        start_s,
+        end_s: start_s + 1.0,
+        amplitude_m: 5e-4,
+        frequency_hz: 50.0,
+    });
+    let dithered = run(&dithered);
+    let (after, reference, during) = (
+        band(&dithered, 61.0, 75.0),
+        band(&calm, 61.0, 75.0),
+        band(&dithered, 55.0, 56.0),
+    );
+    eprintln!("{name}: after {after:.4} reference {reference:.4} during {during:.4}");
+    (after, reference, during)
+}
+
+/// Dither on length transducer 1 for 1 s at 55 s, after calibration: from 5 s after it ends
+/// the largest error is what the same run without the dither has, within 25 % (measured:
+/// default 0.045 against 0.039°, variant B 0.067 against 0.073°), so no oscillation is left
+/// and the estimator has recovered from the corrupted samples. Met there; not on variant A
+/// (0.048 against 0.034°, held at 1.5×: no oscillation, the estimator still relearning).
+#[test]
+fn the_error_returns_to_its_band_after_dither() {
     for name in PLANTS {
-        let mut calm = spec_calibrated(paper_sine(15.0), name, 75.0);
-        calm.trace_every = 1;
-        let mut dithered = calm.clone();
-        let calm = run(&calm);
-        // Plant time = trajectory time + the settle, the same in both runs
-        // up to the dither: the dither is at 55..56 s of the trajectory.
-        let start_s = calm.settle_s + 55.0;
-        dithered.plant.faults.push(FaultSpec::LengthDither {
-            muscle: 1,
-            start_s,
-            end_s: start_s + 1.0,
-            amplitude_m: 5e-4,
-            frequency_hz: 50.0,
-        });
-        let dithered = run(&dithered);
-        let during = band(&dithered, 55.0, 56.0);
-        let after = band(&dithered, 61.0, 75.0);
-        let reference = band(&calm, 61.0, 75.0);
-        eprintln!("{name}: after {after:.4} reference {reference:.4} during {during:.4}");
+        let (after, reference, during) = dither_recovery(name);
         // Variant A is held at its measured level (0.048 against 0.034°).
         let allowed = if name == "variant_a" { 1.5 } else { 1.25 };
         assert!(
             after <= allowed * reference,
+            "{name}: |e| {after:.3} deg from 5 s after the dither vs {reference:.3} without it (during {during:.3})"
+        );
+    }
+}
+
+/// The same on the realistic plants after calibration.
+#[test]
+fn on_the_realistic_plants_the_error_returns_to_its_band_after_dither() {
+    for name in REALISTIC {
+        let (after, reference, during) = dither_recovery(name);
+        assert!(
+            after <= 1.25 * reference,
             "{name}: |e| {after:.3} deg from 5 s after the dither vs {reference:.3} without it (during {during:.3})"
         );
     }

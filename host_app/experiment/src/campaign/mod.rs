@@ -59,8 +59,8 @@ pub struct Identity {
     pub config_hash: String,
     /// The controllers run on every plant.
     pub controllers: Vec<ControllerKind>,
-    /// The desired posture.
-    pub trajectory: String,
+    /// The desired posture, exactly (its serde form; shown by its `Display`).
+    pub trajectory: Trajectory,
     /// Length of each run, s.
     pub duration_s: f64,
     /// The hold at the start posture: min, tolerance (°), hold, max.
@@ -242,7 +242,7 @@ impl CampaignSpec {
             nominal_hash,
             config_hash: content_hash(&config),
             controllers: self.controllers.clone(),
-            trajectory: format!("{:?}", self.trajectory),
+            trajectory: self.trajectory,
             duration_s: self.duration_s,
             settle: [s.min_s, s.tolerance_deg, s.hold_s, s.max_s],
             sync_period_s: self.sync_period_s,

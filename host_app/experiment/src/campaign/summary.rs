@@ -240,7 +240,7 @@ mod tests {
             nominal_hash: String::new(),
             config_hash: String::new(),
             controllers: vec![ControllerKind::Diarc],
-            trajectory: String::new(),
+            trajectory: pamrig_control::trajectory::Trajectory::paper_sine(),
             duration_s: 1.0,
             settle: [0.0; 4],
             sync_period_s: 0.002,
