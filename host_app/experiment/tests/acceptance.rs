@@ -316,7 +316,9 @@ fn the_error_returns_to_its_band_after_dither() {
     }
 }
 
-/// The same on the realistic plants after calibration.
+/// The same on the realistic plants after calibration, met (measured after / without:
+/// realistic 0.390 / 0.511°, realistic_b 0.238 / 0.467°, realistic_mhe4 0.284 / 0.419°: the
+/// band there is the reversals' stick-slip, which the dither does not make worse).
 #[test]
 fn on_the_realistic_plants_the_error_returns_to_its_band_after_dither() {
     for name in REALISTIC {
