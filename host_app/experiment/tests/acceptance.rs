@@ -395,7 +395,7 @@ const REALISTIC: [&str; 3] = ["realistic", "realistic_b", "realistic_mhe4"];
 ///
 /// Not met, held near the measured level so that a regression fails: the paper's L2[e] ≤
 /// (0.0514, 0.0842)° (measured (0.103, 0.132)°, (0.107, 0.109)°, (0.091, 0.147)°), e_M and e_F;
-/// DIARC beating DARC (DIARC/DARC 0.91–1.52 against the paper's 0.56, 0.43).
+/// DIARC beating DARC (DIARC/DARC 0.91–1.47 against the paper's 0.56, 0.43).
 #[test]
 fn on_the_realistic_plants_after_calibration() {
     // Measured L2[e] of calibrated DIARC, degrees, per plant.
