@@ -87,6 +87,9 @@ enum CampaignCommand {
         /// Leave out the figures.
         #[arg(long)]
         no_figures: bool,
+        /// Replace the whole campaign's files in an --out that already holds them.
+        #[arg(long)]
+        force: bool,
     },
 }
 
@@ -119,9 +122,10 @@ pub(crate) fn run(args: CampaignArgs, out: impl Write) -> anyhow::Result<()> {
         out: dir,
         json,
         no_figures,
+        force,
     }) = &args.action
     {
-        let summary = merge_into(dirs, dir)?;
+        let summary = merge_into(dirs, dir, *force)?;
         let (_, results) = pamrig_experiment::campaign::read_dir(dir)?;
         if !no_figures {
             figures::write_all(dir, &results, &summary.identity.controllers, None)?;
@@ -240,6 +244,8 @@ pub(crate) fn run(args: CampaignArgs, out: impl Write) -> anyhow::Result<()> {
         dir.join(pamrig_experiment::campaign::RESULTS_FILE)
             .display()
     );
+    let cores = std::thread::available_parallelism().map_or(1, usize::from);
+    eprintln!("{}", Throughput::of(&results, wall_s, jobs.min(cores)));
     if !file.complete {
         // The summary so far, marked incomplete, beside the finished runs.
         let summary = Summary {
@@ -273,6 +279,42 @@ pub(crate) fn run(args: CampaignArgs, out: impl Write) -> anyhow::Result<()> {
         figures::write_all(&dir, &results, &identity.controllers, None)?;
     }
     print_summary(&summary, args.json, out)
+}
+
+/// How fast a campaign ran: the simulated time of its runs (hold and
+/// trajectory; the nodes' boot before them is not counted) over the wall time.
+struct Throughput {
+    simulated_s: f64,
+    wall_s: f64,
+    cores: usize,
+}
+
+impl Throughput {
+    fn of(results: &[PlantResult], wall_s: f64, cores: usize) -> Self {
+        Self {
+            simulated_s: results.iter().map(|r| r.simulated_s).sum(),
+            wall_s,
+            cores: cores.max(1),
+        }
+    }
+}
+
+impl std::fmt::Display for Throughput {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let x = if self.wall_s > 0.0 {
+            self.simulated_s / self.wall_s
+        } else {
+            0.0
+        };
+        write!(
+            f,
+            "throughput: {:.0} simulated s in {:.1} s of wall time, {x:.0}× real time, {:.0}× per core on {} cores",
+            self.simulated_s,
+            self.wall_s,
+            x / self.cores as f64,
+            self.cores
+        )
+    }
 }
 
 fn write_plant(text: &str, k: u64, dir: Option<&Path>, mut out: impl Write) -> anyhow::Result<()> {

@@ -99,6 +99,45 @@ fn twenty_plants_give_one_summary_with_one_job_two_jobs_and_two_shards_merged() 
     assert_eq!(results, read(&merged.join("results.jsonl")));
     assert_eq!(results.lines().count(), 40);
 
+    // The throughput, from the runs' simulated time: 40 runs of 3.5 s.
+    let stderr = String::from_utf8_lossy(&printed.stderr);
+    assert!(
+        stderr.contains("throughput: 140 simulated s in "),
+        "{stderr}"
+    );
+    assert!(stderr.contains("× real time, "), "{stderr}");
+
+    // A second merge into the same folder is refused, and --force replaces it.
+    let merge_again = |force: bool| {
+        let mut args = vec![
+            "campaign",
+            "merge",
+            s0.to_str().unwrap(),
+            s1.to_str().unwrap(),
+            "--out",
+            merged.to_str().unwrap(),
+            "--no-figures",
+        ];
+        if force {
+            args.push("--force");
+        }
+        pamrig(&args)
+    };
+    let again = merge_again(false);
+    assert!(!again.status.success());
+    let e = String::from_utf8_lossy(&again.stderr);
+    assert!(
+        e.contains("already holds a campaign (campaign.json)") && e.contains("--force"),
+        "{e}"
+    );
+    assert_eq!(
+        summary,
+        read(&merged.join("summary.json")),
+        "kept as it was"
+    );
+    assert!(merge_again(true).status.success());
+    assert_eq!(summary, read(&merged.join("summary.json")), "--force");
+
     // The summary is of real runs: every plant completed under both
     // controllers, the plants differ, and so do the controllers.
     let v: serde_json::Value = serde_json::from_str(&summary).unwrap();

@@ -348,6 +348,7 @@ mod tests {
                         error: None,
                         faults: Vec::new(),
                         max_pressure_pa: 4e5,
+                        simulated_s: 0.0,
                     }
                 })
             })

@@ -61,6 +61,11 @@ pub enum MergeError {
     /// The output folder is one of the shards.
     #[error("--out {0} is one of the shards: merge into another folder")]
     OutIsShard(PathBuf),
+    /// The output folder already holds a campaign.
+    #[error(
+        "--out {0} already holds a campaign ({1}): merge into another folder, or pass --force to replace it"
+    )]
+    OutExists(PathBuf, &'static str),
     /// A result is of a plant or controller outside the campaign.
     #[error("{dir}: plant {k} under {controller} is not part of the campaign")]
     Outside {
@@ -154,14 +159,27 @@ pub fn merge(dirs: &[PathBuf]) -> Result<(CampaignFile, Vec<PlantResult>), Merge
 }
 
 /// Merges `dirs` and writes the whole campaign's `campaign.json`,
-/// `results.jsonl` and `summary.json` into `out`.
-pub fn merge_into(dirs: &[PathBuf], out: &Path) -> Result<Summary, MergeError> {
+/// `results.jsonl` and `summary.json` into `out`. An `out` that already
+/// holds one of those files is refused unless `force`, as `pamrig campaign`
+/// refuses a used `--out`; the shards are checked before anything is written.
+pub fn merge_into(dirs: &[PathBuf], out: &Path, force: bool) -> Result<Summary, MergeError> {
     if let Ok(out_dir) = out.canonicalize()
         && dirs
             .iter()
             .any(|d| d.canonicalize().is_ok_and(|d| d == out_dir))
     {
         return Err(MergeError::OutIsShard(out.to_owned()));
+    }
+    if !force
+        && let Some(name) = [
+            super::CAMPAIGN_FILE,
+            super::RESULTS_FILE,
+            super::SUMMARY_FILE,
+        ]
+        .into_iter()
+        .find(|name| out.join(name).exists())
+    {
+        return Err(MergeError::OutExists(out.to_owned(), name));
     }
     let (file, results) = merge(dirs)?;
     let summary = summarise(&file.identity, &results);

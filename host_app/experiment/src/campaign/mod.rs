@@ -193,6 +193,11 @@ pub struct PlantResult {
     pub faults: Vec<CountedFault>,
     /// Highest chamber pressure of the truth plant, Pa gauge.
     pub max_pressure_pa: f64,
+    /// Simulated time of the hold and the trajectory, s: for the
+    /// campaign's throughput. It is not written to `results.jsonl` (whose
+    /// format stays as it was), so a result read back holds 0.
+    #[serde(skip)]
+    pub simulated_s: f64,
 }
 
 impl PlantResult {
@@ -325,9 +330,11 @@ impl CampaignSpec {
             error: None,
             faults: Vec::new(),
             max_pressure_pa: 0.0,
+            simulated_s: 0.0,
         };
         match outcome {
             Ok(Ok(run)) => {
+                result.simulated_s = run.settle_s + run.duration_s;
                 result.indexes = ResultIndexes::of(&run.indexes);
                 result.settled = run.settled;
                 result.aborted = run.aborted;

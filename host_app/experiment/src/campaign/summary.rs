@@ -227,6 +227,7 @@ mod tests {
             error: None,
             faults: Vec::new(),
             max_pressure_pa: 0.0,
+            simulated_s: 0.0,
         }
     }
 
