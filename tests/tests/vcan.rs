@@ -752,5 +752,27 @@ fn canopen_and_pamrig_node_configure_the_nodes_and_a_power_cycle_keeps_what_was_
     // What pamrig node saved on node 3; node 1 never saved: its default.
     assert_eq!(node_value("3", "pressure_loop.k3"), 6.5);
     assert_eq!(node_value("1", "pressure_loop.k3"), 5.0);
+
+    // Who is on the bus: listened to, not commanded (no SYNC, no NMT).
+    let list = pamrig_node(&["list", "--json"]);
+    assert!(
+        list.status.success(),
+        "{}",
+        String::from_utf8_lossy(&list.stderr)
+    );
+    let nodes: Vec<serde_json::Value> = String::from_utf8_lossy(&list.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(
+        nodes.iter().map(|v| v["node"].as_u64()).collect::<Vec<_>>(),
+        [Some(1), Some(2), Some(3)],
+        "{nodes:?}"
+    );
+    for v in &nodes {
+        assert_eq!(v["nmt"], "pre-operational", "{v}");
+        assert_eq!(v["device_name"], "pamrig muscle driver node", "{v}");
+        assert!(v["heartbeat_age_s"].as_f64().unwrap() < 0.5, "{v}");
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }

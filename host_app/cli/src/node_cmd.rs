@@ -1,5 +1,7 @@
 //! `pamrig node info|get|set|save|restore`: a node's object dictionary over
-//! SDO, by name (`pressure_loop.k3`) or index (`2000:1`), with units.
+//! SDO, by name (`pressure_loop.k3`) or index (`2000:1`), with units;
+//! `pamrig node list`: who is on the bus, from the heartbeats heard and each
+//! node's identity objects.
 //!
 //! On the built-in rig (no `--can`) the commands run in process against a
 //! freshly booted simulated rig, so they show the defaults and check what a
@@ -37,6 +39,15 @@ pub(crate) enum NodeAction {
     Save,
     /// Restore the default configuration at the next node reset.
     Restore,
+    /// Every node heard on the bus: id, device name, firmware, serial, NMT
+    /// state, heartbeat age and error register. Only listens, then reads
+    /// each node's identity by SDO: no SYNC or NMT is sent on `--can`.
+    List {
+        /// How long to listen for heartbeats and boot-ups, s (at least two
+        /// heartbeat periods of the slowest node).
+        #[arg(long, default_value_t = 1.0, value_name = "S")]
+        listen_s: f64,
+    },
 }
 
 /// `pamrig node`'s arguments.
@@ -82,6 +93,9 @@ fn open_session(args: &NodeArgs) -> anyhow::Result<Session> {
 
 /// Runs `pamrig node`, writing to `out`.
 pub(crate) fn run(args: &NodeArgs, mut out: impl Write) -> anyhow::Result<()> {
+    if let NodeAction::List { listen_s } = args.action {
+        return list(args, listen_s, out);
+    }
     let node =
         NodeId::new(args.node).with_context(|| format!("node {} is not 1..=16", args.node))?;
     if args.can.is_none() && args.node > 3 {
@@ -128,6 +142,8 @@ pub(crate) fn run(args: &NodeArgs, mut out: impl Write) -> anyhow::Result<()> {
                 writeln!(out, "{BUILT_IN_ONLY}")?;
             }
         }
+        // Answered before a node is chosen.
+        NodeAction::List { .. } => {}
         NodeAction::Save | NodeAction::Restore => {
             let persist = match args.action {
                 NodeAction::Save => Persist::Save,
@@ -148,6 +164,134 @@ pub(crate) fn run(args: &NodeArgs, mut out: impl Write) -> anyhow::Result<()> {
                 if built_in {
                     writeln!(out, "{BUILT_IN_ONLY}")?;
                 }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// One line of `pamrig node list`.
+struct Listed {
+    node: NodeId,
+    heard: pamrig_session::HeardNode,
+    /// (entry name, its value or why it could not be read).
+    values: Vec<(&'static str, Result<Reading, String>)>,
+}
+
+/// The identity objects `pamrig node list` reads, by name.
+const LISTED: [&str; 8] = [
+    "device_name",
+    "software_version",
+    "identity.serial",
+    "error_register",
+    "device_type",
+    "identity.vendor_id",
+    "identity.product_code",
+    "identity.revision",
+];
+
+fn list(args: &NodeArgs, listen_s: f64, mut out: impl Write) -> anyhow::Result<()> {
+    if !(listen_s.is_finite() && (0.0..=60.0).contains(&listen_s)) {
+        bail!("--listen-s must be 0 to 60 s, got {listen_s}");
+    }
+    let mut session = open_session(args)?;
+    let wait = std::time::Duration::from_secs_f64(listen_s);
+    if args.can.is_some() {
+        session.listen(wait)?;
+    } else {
+        // The built-in rig's clock moves with its SYNCs: it is this
+        // command's own, so its cycles may run.
+        let until = session.time_s() + listen_s;
+        while session.time_s() < until {
+            session.cycle()?;
+        }
+    }
+    let now = session.time_s();
+    let heard: Vec<(u8, pamrig_session::HeardNode)> =
+        session.heard().iter().map(|(id, h)| (*id, *h)).collect();
+    let mut listed = Vec::new();
+    for (id, heard) in heard {
+        let Some(node) = NodeId::new(id) else {
+            continue;
+        };
+        let mut values = Vec::new();
+        for name in LISTED {
+            let entry = find_entry(name)?;
+            let value = upload(&mut session, node, entry.index, entry.subindex)
+                .map(|bytes| Reading { entry, bytes })
+                .map_err(|e| e.to_string());
+            values.push((name, value));
+        }
+        listed.push(Listed {
+            node,
+            heard,
+            values,
+        });
+    }
+    if args.json {
+        for l in &listed {
+            let mut v = serde_json::json!({
+                "node": l.node.get(),
+                "nmt": l.heard.nmt.name(),
+                "heartbeat_age_s": (now - l.heard.at_s).max(0.0),
+                "protocol_version": l.heard.protocol_version,
+                "boot_ups": l.heard.boot_ups,
+            });
+            for (name, value) in &l.values {
+                v[*name] = match value {
+                    Ok(r) => r.json(l.node)["value"].clone(),
+                    Err(e) => serde_json::json!({ "error": e }),
+                };
+            }
+            writeln!(out, "{v}")?;
+        }
+        return Ok(());
+    }
+    if listed.is_empty() {
+        writeln!(
+            out,
+            "no node heard in {listen_s} s{}",
+            args.can
+                .as_deref()
+                .map(|iface| format!(" on {iface}"))
+                .unwrap_or_default()
+        )?;
+        return Ok(());
+    }
+    let cell = |l: &Listed, name: &str| -> String {
+        match l.values.iter().find(|(n, _)| *n == name).map(|(_, v)| v) {
+            Some(Ok(r)) if r.entry.data_type == pamrig_protocol::od::DataType::VisibleString => {
+                String::from_utf8_lossy(&r.bytes).into_owned()
+            }
+            Some(Ok(r)) if name == "error_register" => {
+                format!("0x{:02X}", r.bytes.first().copied().unwrap_or_default())
+            }
+            Some(Ok(r)) => r.value_text(),
+            Some(Err(_)) | None => "?".to_owned(),
+        }
+    };
+    writeln!(
+        out,
+        "{:<4} {:<26} {:<10} {:<10} {:<15} {:>9} {:>5}",
+        "node", "name", "firmware", "serial", "nmt", "heartbeat", "error"
+    )?;
+    for l in &listed {
+        writeln!(
+            out,
+            "{:<4} {:<26} {:<10} {:<10} {:<15} {:>6.0} ms {:>5}",
+            l.node.get(),
+            cell(l, "device_name"),
+            cell(l, "software_version"),
+            cell(l, "identity.serial"),
+            l.heard.nmt.name(),
+            (now - l.heard.at_s).max(0.0) * 1e3,
+            cell(l, "error_register"),
+        )?;
+    }
+    for l in &listed {
+        for (name, value) in &l.values {
+            if let Err(e) = value {
+                writeln!(out, "node {}: {name} not read: {e}", l.node)?;
             }
         }
     }

@@ -90,3 +90,40 @@ fn info_lists_every_entry() {
     assert_eq!(out.lines().count(), pamrig_protocol::od::DICTIONARY.len());
     assert!(out.contains("1008:0 device_name = \"pamrig muscle driver node\""));
 }
+
+#[test]
+fn list_shows_who_is_on_the_bus() {
+    let (ok, out, err) = pamrig(&["node", "list"]);
+    assert!(ok, "{err}");
+    let lines: Vec<&str> = out.lines().collect();
+    assert_eq!(lines.len(), 4, "{out}");
+    assert!(lines[0].starts_with("node name"), "{out}");
+    for (line, id) in lines[1..].iter().zip(["1", "2", "3"]) {
+        let cells: Vec<&str> = line.split_whitespace().collect();
+        assert_eq!(cells[0], id, "{line}");
+        assert!(line.contains("pamrig muscle driver node"), "{line}");
+        assert!(line.contains("pre-operational"), "{line}");
+        assert!(line.ends_with("0x00"), "{line}");
+    }
+
+    let (ok, out, err) = pamrig(&["node", "list", "--json"]);
+    assert!(ok, "{err}");
+    let nodes: Vec<serde_json::Value> = out
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(nodes.len(), 3);
+    for (v, id) in nodes.iter().zip(1..) {
+        assert_eq!(v["node"], id);
+        assert_eq!(v["nmt"], "pre-operational");
+        assert_eq!(v["boot_ups"], 1);
+        assert_eq!(v["software_version"], env!("CARGO_PKG_VERSION"));
+        assert_eq!(v["identity.product_code"], 1);
+        let age = v["heartbeat_age_s"].as_f64().unwrap();
+        assert!((0.0..0.3).contains(&age), "{v}");
+    }
+
+    let (ok, _, err) = pamrig(&["node", "list", "--listen-s", "1e9"]);
+    assert!(!ok);
+    assert!(err.contains("--listen-s must be 0 to 60 s"), "{err}");
+}

@@ -652,6 +652,21 @@ pub struct Session {
     timing: Option<SyncTiming>,
     /// SDO responses of each node received outside [`Session::sdo_exchange`].
     sdo_inbox: [VecDeque<SdoFrame>; 3],
+    /// Every node id heard on the bus (not only the rig's three).
+    heard: BTreeMap<u8, HeardNode>,
+}
+
+/// What the bus said of one node id: its last heartbeat and its boot-ups.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct HeardNode {
+    /// NMT state of its last heartbeat (or boot-up).
+    pub nmt: NmtState,
+    /// Time of its last heartbeat, s (link clock).
+    pub at_s: f64,
+    /// The protocol version its last heartbeat reported.
+    pub protocol_version: u8,
+    /// Boot-up messages heard.
+    pub boot_ups: u32,
 }
 
 /// SDO responses kept per node for [`Session::sdo_poll`]; older ones are dropped.
@@ -677,7 +692,26 @@ impl Session {
             start_cycle: 0,
             timing: None,
             sdo_inbox: Default::default(),
+            heard: BTreeMap::new(),
         }
+    }
+
+    /// Every node id whose boot-up or heartbeat the session has received,
+    /// by id: the rig's own nodes and any other.
+    pub fn heard(&self) -> &BTreeMap<u8, HeardNode> {
+        &self.heard
+    }
+
+    /// Takes in every frame for `duration` of wall-clock time without
+    /// sending any (a bus census next to another host's experiment must not
+    /// add a SYNC). Frames are handled as in a cycle.
+    pub fn listen(&mut self, duration: Duration) -> Result<(), SessionError> {
+        let deadline = Instant::now() + duration;
+        let mut fresh = [false; 3];
+        while let Some((t, frame)) = self.link.recv(Some(deadline))? {
+            self.handle(t, &frame, &mut fresh);
+        }
+        Ok(())
     }
 
     /// Sets the tap that sees every frame.
@@ -789,6 +823,20 @@ impl Session {
             self.stats.rejected_frames += 1;
             return;
         };
+        if let Message::Heartbeat(n, h) = &m {
+            let heard = self.heard.entry(n.get()).or_insert(HeardNode {
+                nmt: h.state,
+                at_s: t_s,
+                protocol_version: h.protocol_version,
+                boot_ups: 0,
+            });
+            heard.nmt = h.state;
+            heard.at_s = t_s;
+            heard.protocol_version = h.protocol_version;
+            if h.state == NmtState::BootUp {
+                heard.boot_ups += 1;
+            }
+        }
         let index = m
             .node()
             .and_then(|n| NODES.iter().position(|id| *id == n.get()));
