@@ -13,6 +13,7 @@ pub mod config;
 pub mod estimator;
 pub mod flow;
 pub mod hal;
+pub mod lss;
 pub mod nmt;
 pub mod node;
 pub mod pressure_loop;

@@ -50,6 +50,7 @@ mod emcy;
 mod error;
 mod heartbeat;
 mod kind;
+pub mod lss;
 mod mem_frame;
 mod message;
 mod nmt;
