@@ -273,6 +273,9 @@ pub struct NodeSnapshot {
     pub faults: Vec<String>,
     /// Its last emergency, in words.
     pub last_emergency: Option<String>,
+    /// Boot-up messages heard from it (the GUI reads its identity again
+    /// after each: a reset may have brought other firmware).
+    pub boot_ups: u32,
     /// Overall.
     pub health: Health,
 }
@@ -742,6 +745,11 @@ impl LiveLoop {
     /// The link's clock, s.
     pub fn time_s(&self) -> f64 {
         self.session.time_s()
+    }
+
+    /// The steps run so far (each one SYNC cycle, booting included).
+    pub fn cycles(&self) -> u64 {
+        self.cycles
     }
 
     /// Runs `n` steps back to back and refreshes the snapshot: lockstep,
@@ -1349,6 +1357,7 @@ impl LiveLoop {
                 dc2_pa_s: dc2.map(|d| f64::from(d[i])),
                 faults,
                 last_emergency: v.emergencies.last().cloned(),
+                boot_ups: s.heard().get(&v.id).map_or(0, |h| h.boot_ups),
                 health,
             }
         });
@@ -1439,6 +1448,7 @@ fn empty_snapshot(config: &ControllerConfig) -> Snapshot {
             dc2_pa_s: None,
             faults: Vec::new(),
             last_emergency: None,
+            boot_ups: 0,
             health: Health::Unknown,
         }),
         faults: Vec::new(),

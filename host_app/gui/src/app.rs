@@ -193,6 +193,11 @@ impl PamrigApp {
         self.live.drain_rows(&mut self.rows);
         self.history.extend(self.rows.drain(..));
         self.snapshot = self.live.snapshot();
+        for n in &self.snapshot.nodes {
+            if n.nmt.is_some() {
+                self.nodes.read_identity(&self.live, n.id, n.boot_ups);
+            }
+        }
         let replies = self.live.drain_sdo();
         if !replies.is_empty() {
             self.nodes.take_replies(replies, &self.live);
@@ -522,10 +527,12 @@ impl PamrigApp {
         let mut reset = None;
         egui::Grid::new("nodes")
             .striped(true)
-            .num_columns(11)
+            .num_columns(13)
             .show(ui, |ui| {
                 for h in [
                     "node",
+                    "firmware",
+                    "serial",
                     "NMT",
                     "heartbeat",
                     "p, kPa",
@@ -543,11 +550,23 @@ impl PamrigApp {
                 ui.end_row();
                 for n in &self.snapshot.nodes {
                     let (color, word) = health_style(n.health);
+                    let identity = |name: &str| self.nodes.plain(n.id, name).unwrap_or("–");
+                    let error_register = self
+                        .nodes
+                        .plain(n.id, "error_register")
+                        .and_then(|v| v.parse::<u8>().ok())
+                        .map_or_else(|| "–".to_owned(), |v| format!("0x{v:02X}"));
                     ui.label(
                         RichText::new(format!("node {} · {word}", n.id))
                             .color(color)
                             .strong(),
-                    );
+                    )
+                    .on_hover_text(format!(
+                        "{}; error register {error_register} when read",
+                        identity("device_name")
+                    ));
+                    ui.label(identity("software_version"));
+                    ui.label(identity("identity.serial"));
                     ui.label(n.nmt.map_or("–", |s| s.name()));
                     ui.label(match n.heartbeat_age_s {
                         Some(a) => format!("{:.0} ms", a * 1e3),

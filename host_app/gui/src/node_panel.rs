@@ -44,6 +44,8 @@ pub fn error_text(e: &SdoError) -> String {
 enum Purpose {
     /// An upload of entry `DICTIONARY[i]`.
     Read(usize),
+    /// The same for the node table's identity columns: not part of a Read all.
+    Identity(usize),
     /// A download of entry `DICTIONARY[i]`.
     Write(usize),
     /// 0x1010 or 0x1011.
@@ -135,7 +137,17 @@ pub struct NodePanel {
     filter: String,
     next_id: u64,
     pending: BTreeMap<u64, (u8, Purpose)>,
+    /// The boot-up count of each node whose identity was last asked for.
+    identity_asked: [Option<u32>; 3],
 }
+
+/// The entries the node table shows beside a node's live values.
+pub const IDENTITY: [&str; 4] = [
+    "device_name",
+    "software_version",
+    "identity.serial",
+    "error_register",
+];
 
 impl Default for NodePanel {
     fn default() -> Self {
@@ -171,6 +183,34 @@ impl NodePanel {
             filter: String::new(),
             next_id: 1,
             pending: BTreeMap::new(),
+            identity_asked: [None; 3],
+        }
+    }
+
+    /// Reads the [`IDENTITY`] entries of `node`, once per boot-up count
+    /// (`boot_ups`): after a reset it may run other firmware.
+    pub fn read_identity(&mut self, live: &LiveHandle, node: u8, boot_ups: u32) {
+        let Some(p) = page_index(node) else {
+            return;
+        };
+        if self.identity_asked[p] == Some(boot_ups) {
+            return;
+        }
+        self.identity_asked[p] = Some(boot_ups);
+        for name in IDENTITY {
+            if let Some(e) = DICTIONARY
+                .iter()
+                .position(|e| e.name == name)
+                .and_then(|i| DICTIONARY.get(i).map(|e| (i, e)))
+            {
+                self.send(
+                    live,
+                    node,
+                    (e.1.index, e.1.subindex),
+                    None,
+                    Purpose::Identity(e.0),
+                );
+            }
         }
     }
 
@@ -187,6 +227,17 @@ impl NodePanel {
             Ok(s) => Ok(s.text.clone()),
             Err(e) => Err(e.clone()),
         })
+    }
+
+    /// The value of entry `name` of `node` as read, without unit or quotes;
+    /// `None` until it has been read, or if the read failed.
+    pub fn plain(&self, node: u8, name: &str) -> Option<&str> {
+        let i = DICTIONARY.iter().position(|e| e.name == name)?;
+        let page = self.pages.get(page_index(node)?)?;
+        match page.values.get(i)? {
+            Some(Ok(shown)) => Some(shown.plain.as_str()),
+            _ => None,
+        }
     }
 
     /// The loop cycles the last complete "Read all" of `node` took, from the
@@ -278,7 +329,8 @@ impl NodePanel {
                 continue;
             };
             match purpose {
-                Purpose::Read(i) => self.on_read(p, i, &reply),
+                Purpose::Read(i) => self.on_read(p, i, &reply, true),
+                Purpose::Identity(i) => self.on_read(p, i, &reply, false),
                 Purpose::Write(i) => {
                     let name = DICTIONARY.get(i).map_or("?", |e| e.name);
                     let page = &mut self.pages[p];
@@ -314,7 +366,8 @@ impl NodePanel {
         }
     }
 
-    fn on_read(&mut self, p: usize, i: usize, reply: &SdoReply) {
+    /// Shows a value read; `counted`: one of a Read all's.
+    fn on_read(&mut self, p: usize, i: usize, reply: &SdoReply, counted: bool) {
         let Some(entry) = DICTIONARY.get(i) else {
             return;
         };
@@ -347,7 +400,7 @@ impl NodePanel {
             *slot = Some(value);
         }
         match &mut page.read_all {
-            Some(r) if r.left > 0 => {
+            Some(r) if counted && r.left > 0 => {
                 r.left -= 1;
                 r.failed += usize::from(failed);
                 r.first_queued = Some(

@@ -66,6 +66,10 @@ impl Rig<'_> {
             });
         let mut rig = Rig { live, ui };
         rig.frame();
+        // The node table reads each node's identity once it is heard.
+        for node in 1..=3 {
+            rig.until_sdo_done(node);
+        }
         rig
     }
 
@@ -617,8 +621,11 @@ fn a_rig_paced_on_the_wall_clock_shows_its_sync_timing_in_the_connection_bar() {
     rig.ui.get_by_label_contains("overruns");
     let snapshot = rig.ui.state().snapshot();
     let timing = snapshot.sync_timing.unwrap();
-    // Booting (50 steps) and 0.2 s (100): every SYNC was paced and counted.
-    assert!((150..=152).contains(&timing.syncs), "{timing:?}");
+    // Booting (50 steps), the identity reads and 0.2 s (100): every SYNC
+    // was paced and counted.
+    let steps = rig.live.cycles();
+    assert!(steps >= 150, "{steps}");
+    assert!((steps..=steps + 2).contains(&timing.syncs), "{steps}: {timing:?}");
     assert_eq!(timing.period_us, 2000.0);
 }
 
@@ -748,6 +755,23 @@ fn a_critical_write_during_a_run_shows_the_abort_code_and_its_meaning() {
     );
     assert_eq!(rig.node_value(2, "watchdog.cycles").unwrap(), "10");
     assert_eq!(rig.ui.state().snapshot().state, SessionState::Running);
+}
+
+#[test]
+fn the_node_table_shows_each_nodes_firmware_and_serial_read_by_sdo() {
+    let rig = Rig::new();
+    for node in 1..=3 {
+        assert_eq!(
+            rig.ui.state().node_panel().plain(node, "software_version"),
+            Some(env!("CARGO_PKG_VERSION"))
+        );
+        assert_eq!(
+            rig.ui.state().node_panel().plain(node, "identity.serial"),
+            Some("0")
+        );
+    }
+    rig.ui.get_by_label("firmware");
+    rig.ui.get_by_label("serial");
 }
 
 #[test]
