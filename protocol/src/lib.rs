@@ -49,6 +49,7 @@ pub mod eds;
 mod emcy;
 mod error;
 mod heartbeat;
+pub mod image;
 mod kind;
 pub mod lss;
 mod mem_frame;

@@ -10,6 +10,7 @@
 //! IFACE` is a simulated rig whose settings outlive it).
 
 use std::io::Write;
+use std::path::PathBuf;
 
 use anyhow::{Context as _, bail};
 use pamrig_protocol::{NodeId, od::DICTIONARY};
@@ -47,6 +48,42 @@ pub(crate) enum NodeAction {
         /// heartbeat periods of the slowest node).
         #[arg(long, default_value_t = 1.0, value_name = "S")]
         listen_s: f64,
+    },
+    /// Make an ed25519 signing key: KEY (secret, hex) and KEY.pub (public).
+    Keygen {
+        /// The secret key's file; the public key goes to FILE.pub.
+        #[arg(long, value_name = "FILE")]
+        out: PathBuf,
+    },
+    /// Sign a firmware payload (the board's binary, or a simulated node's
+    /// firmware file) into a pamrig image.
+    Sign {
+        /// The secret key (`pamrig node keygen`).
+        #[arg(long, value_name = "FILE")]
+        key: PathBuf,
+        /// The board the image is for.
+        #[arg(long, value_enum)]
+        board: crate::firmware_cmd::BoardArg,
+        /// Its firmware version, as 100A and 1F56 will show it.
+        #[arg(long, value_name = "TEXT")]
+        firmware_version: String,
+        /// Its build identity, up to 16 bytes in hex (a commit hash's first bytes).
+        #[arg(long, value_name = "HEX")]
+        build_id: Option<String>,
+        /// The payload.
+        payload: PathBuf,
+        /// The signed image's file.
+        #[arg(long, value_name = "FILE")]
+        out: PathBuf,
+    },
+    /// What a firmware image holds; with --public-key, whether its
+    /// signature verifies (exit status 1 if not).
+    Image {
+        /// The image.
+        file: PathBuf,
+        /// The public key to check it against (KEY.pub).
+        #[arg(long, value_name = "FILE")]
+        public_key: Option<PathBuf>,
     },
 }
 
@@ -93,8 +130,31 @@ fn open_session(args: &NodeArgs) -> anyhow::Result<Session> {
 
 /// Runs `pamrig node`, writing to `out`.
 pub(crate) fn run(args: &NodeArgs, mut out: impl Write) -> anyhow::Result<()> {
-    if let NodeAction::List { listen_s } = args.action {
-        return list(args, listen_s, out);
+    match &args.action {
+        NodeAction::List { listen_s } => return list(args, *listen_s, out),
+        NodeAction::Keygen { out: path } => return crate::firmware_cmd::keygen(path, out),
+        NodeAction::Sign {
+            key,
+            board,
+            firmware_version,
+            build_id,
+            payload,
+            out: path,
+        } => {
+            let spec = crate::firmware_cmd::SignSpec {
+                key,
+                board: *board,
+                version: firmware_version,
+                build_id: build_id.as_deref(),
+                payload,
+                out: path,
+            };
+            return crate::firmware_cmd::sign(&spec, out);
+        }
+        NodeAction::Image { file, public_key } => {
+            return crate::firmware_cmd::show(file, public_key.as_deref(), args.json, out);
+        }
+        _ => {}
     }
     let node =
         NodeId::new(args.node).with_context(|| format!("node {} is not 1..=16", args.node))?;
@@ -143,7 +203,10 @@ pub(crate) fn run(args: &NodeArgs, mut out: impl Write) -> anyhow::Result<()> {
             }
         }
         // Answered before a node is chosen.
-        NodeAction::List { .. } => {}
+        NodeAction::List { .. }
+        | NodeAction::Keygen { .. }
+        | NodeAction::Sign { .. }
+        | NodeAction::Image { .. } => {}
         NodeAction::Save | NodeAction::Restore => {
             let persist = match args.action {
                 NodeAction::Save => Persist::Save,

@@ -127,3 +127,109 @@ fn list_shows_who_is_on_the_bus() {
     assert!(!ok);
     assert!(err.contains("--listen-s must be 0 to 60 s"), "{err}");
 }
+
+fn scratch(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("pamrig-node-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+#[test]
+fn keygen_sign_and_image_make_and_check_a_signed_image() {
+    let dir = scratch("sign");
+    let path = |name: &str| dir.join(name).to_str().unwrap().to_owned();
+    let (ok, _, err) = pamrig(&["node", "keygen", "--out", &path("dev.key")]);
+    assert!(ok, "{err}");
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt as _;
+        let mode = std::fs::metadata(path("dev.key"))
+            .unwrap()
+            .permissions()
+            .mode();
+        assert_eq!(mode & 0o077, 0, "the secret key is its owner's alone");
+    }
+    let (ok, _, err) = pamrig(&["node", "keygen", "--out", &path("dev.key")]);
+    assert!(!ok && err.contains("a key is never overwritten"), "{err}");
+    assert!(pamrig(&["node", "keygen", "--out", &path("other.key")]).0);
+
+    std::fs::write(path("payload.bin"), vec![0x5Au8; 3000]).unwrap();
+    let sign = |payload: &str, out: &str| {
+        pamrig(&[
+            "node",
+            "sign",
+            "--key",
+            &path("dev.key"),
+            "--board",
+            "sim",
+            "--firmware-version",
+            "0.2.0",
+            "--build-id",
+            "c0ffee",
+            &path(payload),
+            "--out",
+            &path(out),
+        ])
+    };
+    let (ok, out, err) = sign("payload.bin", "fw.pfw");
+    assert!(ok, "{err}");
+    assert!(
+        out.contains("firmware 0.2.0 for the sim board, 3000 payload bytes, signed"),
+        "{out}"
+    );
+
+    let (ok, out, err) = pamrig(&[
+        "node",
+        "image",
+        &path("fw.pfw"),
+        "--public-key",
+        &path("dev.key.pub"),
+        "--json",
+    ]);
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    assert_eq!(v["board"], "sim");
+    assert_eq!(v["firmware_version"], "0.2.0");
+    assert_eq!(v["build_id"], "c0ffee00000000000000000000000000");
+    assert_eq!(v["payload_bytes"], 3000);
+    assert_eq!(v["signature"], "valid");
+
+    // Another key, a changed byte, a file that is no image: refused in words.
+    let (ok, _, err) = pamrig(&[
+        "node",
+        "image",
+        &path("fw.pfw"),
+        "--public-key",
+        &path("other.key.pub"),
+    ]);
+    assert!(
+        !ok && err.contains("does not verify against the trusted public key"),
+        "{err}"
+    );
+    let mut bytes = std::fs::read(path("fw.pfw")).unwrap();
+    *bytes.last_mut().unwrap() ^= 1;
+    std::fs::write(path("tampered.pfw"), &bytes).unwrap();
+    let (ok, _, err) = pamrig(&[
+        "node",
+        "image",
+        &path("tampered.pfw"),
+        "--public-key",
+        &path("dev.key.pub"),
+    ]);
+    assert!(!ok && err.contains("does not verify"), "{err}");
+    let (ok, _, err) = pamrig(&["node", "image", &path("payload.bin")]);
+    assert!(!ok && err.contains("not a pamrig firmware image"), "{err}");
+    let (ok, _, err) = sign("fw.pfw", "twice.pfw");
+    assert!(!ok && err.contains("already a pamrig image"), "{err}");
+    std::fs::write(path("garbage.key"), "not hex\n").unwrap();
+    let (ok, _, err) = pamrig(&[
+        "node",
+        "image",
+        &path("fw.pfw"),
+        "--public-key",
+        &path("garbage.key"),
+    ]);
+    assert!(!ok && err.contains("not a public key"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

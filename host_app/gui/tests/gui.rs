@@ -625,7 +625,10 @@ fn a_rig_paced_on_the_wall_clock_shows_its_sync_timing_in_the_connection_bar() {
     // was paced and counted.
     let steps = rig.live.cycles();
     assert!(steps >= 150, "{steps}");
-    assert!((steps..=steps + 2).contains(&timing.syncs), "{steps}: {timing:?}");
+    assert!(
+        (steps..=steps + 2).contains(&timing.syncs),
+        "{steps}: {timing:?}"
+    );
     assert_eq!(timing.period_us, 2000.0);
 }
 
