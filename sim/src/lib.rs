@@ -11,6 +11,7 @@ pub mod checked;
 pub mod disturbance;
 pub mod dynamics;
 pub mod faults;
+pub mod firmware;
 pub mod force_table;
 pub mod host_timing;
 pub mod hysteresis;
