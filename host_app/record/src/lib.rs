@@ -24,8 +24,8 @@ pub mod topics;
 mod writer;
 
 pub use topics::{
-    BusStatus, Direction, Estimates, NodeStatus, Nodes, Posture, RecordedFrame, RecorderStatus,
-    Topic, TopicCounts,
+    BusStatus, Direction, Encoding, Estimates, NodeStatus, Nodes, Posture, RecordedFrame,
+    RecorderStatus, Topic, TopicCounts,
 };
 pub use writer::{
     ChunkCompression, LogClock, RECORDER_METADATA, RECORDER_MODE_KEY, RUN_METADATA, RecordError,

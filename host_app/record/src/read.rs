@@ -9,7 +9,8 @@ use mcap::records::Record;
 use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 
 use super::topics::{
-    BusStatus, Estimates, Nodes, Posture, RecordedFrame, RecorderStatus, Topic, decode_can_frame,
+    BusStatus, Encoding, Estimates, Nodes, Posture, RecordedFrame, RecorderStatus, Topic,
+    decode_can_frame, decode_cdr_message,
 };
 
 /// The 8 bytes every MCAP file starts with.
@@ -38,7 +39,10 @@ pub enum ReadError {
     /// One of our topics has a schema or encoding we do not read.
     #[error(
         "topic {topic} has schema {schema:?} ({schema_encoding}) and message encoding \
-         {message_encoding:?}; this pamrig reads schema {expected:?}"
+         {message_encoding:?}; this pamrig reads schema {:?} (ros2msg, cdr) or {:?} \
+         (jsonschema, json)",
+        .expected.schema_name(Encoding::Cdr),
+        .expected.schema_name(Encoding::Json)
     )]
     UnknownSchema {
         /// The topic.
@@ -49,8 +53,8 @@ pub enum ReadError {
         schema_encoding: String,
         /// Its message encoding in the file.
         message_encoding: String,
-        /// The schema this pamrig writes and reads.
-        expected: &'static str,
+        /// Our topic of that name, whose schemas this pamrig writes and reads.
+        expected: Topic,
     },
     /// A message of one of our topics does not decode.
     #[error("message {sequence} on {topic} does not decode: {reason}")]
@@ -110,7 +114,8 @@ pub enum Entry {
 }
 
 struct ChannelInfo {
-    topic: Option<Topic>,
+    /// Our topic and the encoding its messages are in.
+    topic: Option<(Topic, Encoding)>,
     name: String,
 }
 
@@ -262,23 +267,29 @@ impl State {
                 Ok(None)
             }
             Record::Channel(ch) => {
-                let topic = Topic::from_name(&ch.topic);
-                if let Some(t) = topic {
-                    let (schema, schema_encoding) =
-                        self.schemas.get(&ch.schema_id).cloned().unwrap_or_default();
-                    if schema != t.schema_name()
-                        || schema_encoding != t.schema_encoding()
-                        || ch.message_encoding != t.message_encoding()
-                    {
-                        return Err(ReadError::UnknownSchema {
-                            topic: ch.topic,
-                            schema,
-                            schema_encoding,
-                            message_encoding: ch.message_encoding,
-                            expected: t.schema_name(),
+                let topic = match Topic::from_name(&ch.topic) {
+                    None => None,
+                    Some(t) => {
+                        let (schema, schema_encoding) =
+                            self.schemas.get(&ch.schema_id).cloned().unwrap_or_default();
+                        // The encoding whose schema and message encoding the channel has.
+                        let encoding = Encoding::ALL.into_iter().find(|&e| {
+                            schema == t.schema_name(e)
+                                && schema_encoding == t.schema_encoding(e)
+                                && ch.message_encoding == t.message_encoding(e)
                         });
+                        let Some(encoding) = encoding else {
+                            return Err(ReadError::UnknownSchema {
+                                topic: ch.topic,
+                                schema,
+                                schema_encoding,
+                                message_encoding: ch.message_encoding,
+                                expected: t,
+                            });
+                        };
+                        Some((t, encoding))
                     }
-                }
+                };
                 self.channels.insert(
                     ch.id,
                     ChannelInfo {
@@ -301,12 +312,12 @@ impl State {
                             sequence: header.sequence,
                         })?;
                 self.messages += 1;
-                let Some(topic) = info.topic else {
+                let Some((topic, encoding)) = info.topic else {
                     return Ok(Some(Entry::Other {
                         topic: info.name.clone(),
                     }));
                 };
-                decode_message(topic, header.log_time, &data)
+                decode_message(topic, encoding, header.log_time, &data)
                     .map_err(|reason| ReadError::BadMessage {
                         topic: topic.name(),
                         sequence: header.sequence,
@@ -327,19 +338,30 @@ impl<R: Read> Iterator for RecordingReader<R> {
     }
 }
 
-fn decode_message(topic: Topic, log_time_ns: u64, data: &[u8]) -> Result<Entry, String> {
-    let json = |e: serde_json::Error| e.to_string();
+/// Decodes a message of `topic` in `encoding`.
+pub(crate) fn decode_message(
+    topic: Topic,
+    encoding: Encoding,
+    log_time_ns: u64,
+    data: &[u8],
+) -> Result<Entry, String> {
+    fn decode<T: serde::de::DeserializeOwned>(
+        encoding: Encoding,
+        data: &[u8],
+    ) -> Result<T, String> {
+        match encoding {
+            Encoding::Cdr => decode_cdr_message(data),
+            Encoding::Json => serde_json::from_slice(data).map_err(|e| e.to_string()),
+        }
+    }
+    let t = log_time_ns;
     Ok(match topic {
         Topic::CanRaw => Entry::Frame(decode_can_frame(data).map_err(str::to_owned)?),
-        Topic::Posture => Entry::Posture(log_time_ns, serde_json::from_slice(data).map_err(json)?),
-        Topic::Nodes => Entry::Nodes(log_time_ns, serde_json::from_slice(data).map_err(json)?),
-        Topic::Estimates => {
-            Entry::Estimates(log_time_ns, serde_json::from_slice(data).map_err(json)?)
-        }
-        Topic::Bus => Entry::Bus(log_time_ns, serde_json::from_slice(data).map_err(json)?),
-        Topic::Recorder => {
-            Entry::Recorder(log_time_ns, serde_json::from_slice(data).map_err(json)?)
-        }
+        Topic::Posture => Entry::Posture(t, decode(encoding, data)?),
+        Topic::Nodes => Entry::Nodes(t, decode(encoding, data)?),
+        Topic::Estimates => Entry::Estimates(t, decode(encoding, data)?),
+        Topic::Bus => Entry::Bus(t, decode(encoding, data)?),
+        Topic::Recorder => Entry::Recorder(t, decode(encoding, data)?),
     })
 }
 

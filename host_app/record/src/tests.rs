@@ -97,9 +97,22 @@ fn node(n: u8) -> NodeStatus {
 }
 
 #[test]
-fn every_topic_round_trips_through_a_file() {
+fn every_topic_round_trips_through_a_file_in_cdr() {
+    every_topic_round_trips_through_a_file(Encoding::Cdr);
+}
+
+#[test]
+fn every_topic_round_trips_through_a_file_in_json() {
+    every_topic_round_trips_through_a_file(Encoding::Json);
+}
+
+fn every_topic_round_trips_through_a_file(encoding: Encoding) {
     let file = TempFile::new("roundtrip");
-    let recorder = Recorder::create(&file.0, &run_metadata()).unwrap();
+    let options = RecordOptions {
+        encoding,
+        ..RecordOptions::default()
+    };
+    let recorder = Recorder::create_with(&file.0, &run_metadata(), &options).unwrap();
     let h = recorder.handle();
     let frames = sample_frames();
     for (i, (dir, iface, f)) in frames.iter().enumerate() {
@@ -193,8 +206,12 @@ fn every_topic_round_trips_through_a_file() {
     else {
         panic!("no /posture in {entries:?}");
     };
-    // Non-finite values come back as NaN; finite ones bit for bit.
-    assert!(p.e_rad[0].is_nan() && p.z2[0].is_nan());
+    // JSON gives non-finite values back as NaN, CDR as they were; finite ones bit for bit.
+    assert!(p.e_rad[0].is_nan());
+    match encoding {
+        Encoding::Json => assert!(p.z2[0].is_nan()),
+        Encoding::Cdr => assert_eq!(p.z2[0], f64::INFINITY),
+    }
     assert_eq!(p.e_rad[1].to_bits(), posture.e_rad[1].to_bits());
     assert_eq!(p.theta_d_rad, posture.theta_d_rad);
     assert_eq!(
@@ -541,4 +558,114 @@ fn cdr_frames_that_are_cut_or_wrong_are_refused() {
     let mut bad = buf.clone();
     bad[1] = 0x00; // big-endian CDR
     assert!(topics::decode_can_frame(&bad).is_err());
+}
+
+/// The decoded messages of a file (frames and the decoded topics, not metadata or counts).
+fn messages_of(entries: Vec<Entry>) -> Vec<Entry> {
+    entries
+        .into_iter()
+        .filter(|e| !matches!(e, Entry::Metadata { .. } | Entry::Recorder(..)))
+        .collect()
+}
+
+/// Records `cycles` of the synthetic rig as `record_synthetic` does.
+fn synthetic_file(cycles: u64, encoding: Encoding) -> TempFile {
+    let file = TempFile::new(encoding.name());
+    let options = RecordOptions {
+        encoding,
+        ..RecordOptions::with_mode(RecordMode::Lossless)
+    };
+    let recorder = Recorder::create_with(&file.0, &run_metadata(), &options).unwrap();
+    let h = recorder.handle();
+    let mut rig = synthetic::SyntheticRig::new(1_700_000_000_000_000_000);
+    for _ in 0..cycles {
+        rig.record_cycle(&h);
+    }
+    assert_eq!(recorder.finish().unwrap().dropped.total(), 0);
+    file
+}
+
+#[test]
+fn a_json_recording_of_an_older_pamrig_reads_as_a_new_cdr_one_does() {
+    // Written by `record_synthetic --cycles 20` before the decoded topics were CDR.
+    let old = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/data/synthetic-json.mcap"
+    );
+    let (old_entries, truncation) = read_all(Path::new(old));
+    assert_eq!(truncation, None);
+    let old = messages_of(old_entries);
+    let count =
+        |entries: &[Entry], pred: fn(&Entry) -> bool| entries.iter().filter(|e| pred(e)).count();
+    assert_eq!(count(&old, |e| matches!(e, Entry::Frame(_))), 143);
+    assert_eq!(count(&old, |e| matches!(e, Entry::Posture(..))), 20);
+    assert_eq!(count(&old, |e| matches!(e, Entry::Nodes(..))), 20);
+    assert_eq!(count(&old, |e| matches!(e, Entry::Estimates(..))), 20);
+    assert_eq!(count(&old, |e| matches!(e, Entry::Bus(..))), 1);
+    for encoding in Encoding::ALL {
+        let file = synthetic_file(20, encoding);
+        let (entries, truncation) = read_all(&file.0);
+        assert_eq!(truncation, None);
+        // PartialEq on f64: a NaN would make this fail, and the synthetic rig has none.
+        assert_eq!(messages_of(entries), old, "{encoding:?}");
+    }
+}
+
+#[test]
+fn the_default_encoding_is_cdr_and_the_channels_say_which() {
+    assert_eq!(RecordOptions::default().encoding, Encoding::Cdr);
+    for encoding in Encoding::ALL {
+        assert_eq!(Encoding::from_name(encoding.name()), Some(encoding));
+        let file = synthetic_file(2, encoding);
+        let bytes = std::fs::read(&file.0).unwrap();
+        let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+        for channel in summary.channels.values() {
+            let topic = Topic::from_name(&channel.topic).unwrap();
+            let schema = channel.schema.as_ref().unwrap();
+            assert_eq!(channel.message_encoding, topic.message_encoding(encoding));
+            assert_eq!(schema.name, topic.schema_name(encoding));
+            assert_eq!(schema.encoding, topic.schema_encoding(encoding));
+            let want = if topic == Topic::CanRaw || encoding == Encoding::Cdr {
+                "cdr"
+            } else {
+                "json"
+            };
+            assert_eq!(channel.message_encoding, want);
+        }
+    }
+    assert_eq!(Encoding::from_name("protobuf"), None);
+}
+
+#[test]
+fn cdr_messages_of_the_decoded_topics_that_are_cut_or_wrong_are_refused() {
+    let file = synthetic_file(2, Encoding::Cdr);
+    let bytes = std::fs::read(&file.0).unwrap();
+    let mut checked = std::collections::BTreeSet::new();
+    for message in mcap::MessageStream::new(&bytes).unwrap() {
+        let message = message.unwrap();
+        let topic = Topic::from_name(&message.channel.topic).unwrap();
+        if topic == Topic::CanRaw {
+            continue;
+        }
+        checked.insert(topic);
+        let data = &message.data[..];
+        assert!(read::decode_message(topic, Encoding::Cdr, 0, data).is_ok());
+        // Cut anywhere: the writer pads nothing after the last field.
+        for cut in 0..data.len() {
+            assert!(
+                read::decode_message(topic, Encoding::Cdr, 0, &data[..cut]).is_err(),
+                "{topic:?} cut at {cut} of {}",
+                data.len()
+            );
+        }
+        let mut long = data.to_vec();
+        long.extend_from_slice(&[0; 8]);
+        assert!(read::decode_message(topic, Encoding::Cdr, 0, &long).is_err());
+        let mut big_endian = data.to_vec();
+        big_endian[1] = 0x00;
+        assert!(read::decode_message(topic, Encoding::Cdr, 0, &big_endian).is_err());
+        // JSON is not CDR, nor the other way round.
+        assert!(read::decode_message(topic, Encoding::Json, 0, data).is_err());
+    }
+    assert_eq!(checked.len(), 5, "{checked:?}");
 }

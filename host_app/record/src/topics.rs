@@ -1,14 +1,45 @@
 //! The recorded topics: their names, message types, schemas and encodings.
 //!
-//! `/can/raw` is a ROS 2 message (`ros2msg` schema, CDR encoding): it is the
-//! busiest topic, and CDR is a few bytes per frame and cheap to write. The
-//! decoded topics are JSON with a JSON schema, SI units throughout, so Foxglove
-//! and Python read them without a plugin.
+//! Every topic is a ROS 2 message by default: a `ros2msg` schema (the message
+//! definition, with the nested types after it as rosbag2 writes them) and CDR
+//! messages, so Foxglove and Python's `mcap-ros2-support` decode the whole file
+//! without a plugin. CDR is a few bytes per number and cheap to write. The
+//! decoded topics can be written as JSON with a JSON schema instead
+//! ([`Encoding::Json`], what older recordings hold); `/can/raw` is CDR in both.
+//! SI units throughout.
 
 use serde::{Deserialize, Deserializer, Serialize};
 use socketcan::{CanAnyFrame, CanDataFrame, CanErrorFrame, CanFdFrame, CanRemoteFrame, Frame};
 
 use pamrig_protocol::embedded_can::{ExtendedId, Frame as _, Id, StandardId};
+
+/// How the decoded topics are encoded in a recording (`/can/raw` is always CDR).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Encoding {
+    /// ROS 2 messages: `ros2msg` schemas, CDR (little endian) messages.
+    #[default]
+    Cdr,
+    /// JSON messages with JSON schemas.
+    Json,
+}
+
+impl Encoding {
+    /// Both encodings.
+    pub const ALL: [Encoding; 2] = [Encoding::Cdr, Encoding::Json];
+
+    /// The name on the command line and in the run metadata.
+    pub fn name(self) -> &'static str {
+        match self {
+            Encoding::Cdr => "cdr",
+            Encoding::Json => "json",
+        }
+    }
+
+    /// The encoding of a name written by [`Encoding::name`].
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|e| e.name() == name)
+    }
+}
 
 /// One of the topics a recording holds.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -55,36 +86,65 @@ impl Topic {
         Topic::ALL.into_iter().find(|t| t.name() == name)
     }
 
-    /// The schema name in the file.
-    pub fn schema_name(self) -> &'static str {
-        match self {
-            Topic::CanRaw => "pamrig_msgs/msg/CanFrame",
-            Topic::Posture => "pamrig.Posture",
-            Topic::Nodes => "pamrig.Nodes",
-            Topic::Estimates => "pamrig.Estimates",
-            Topic::Bus => "pamrig.Bus",
-            Topic::Recorder => "pamrig.Recorder",
+    /// The schema name in a file of `encoding`.
+    pub fn schema_name(self, encoding: Encoding) -> &'static str {
+        match (self, encoding) {
+            (Topic::CanRaw, _) => "pamrig_msgs/msg/CanFrame",
+            (Topic::Posture, Encoding::Cdr) => "pamrig_msgs/msg/Posture",
+            (Topic::Nodes, Encoding::Cdr) => "pamrig_msgs/msg/Nodes",
+            (Topic::Estimates, Encoding::Cdr) => "pamrig_msgs/msg/Estimates",
+            (Topic::Bus, Encoding::Cdr) => "pamrig_msgs/msg/Bus",
+            (Topic::Recorder, Encoding::Cdr) => "pamrig_msgs/msg/Recorder",
+            (Topic::Posture, Encoding::Json) => "pamrig.Posture",
+            (Topic::Nodes, Encoding::Json) => "pamrig.Nodes",
+            (Topic::Estimates, Encoding::Json) => "pamrig.Estimates",
+            (Topic::Bus, Encoding::Json) => "pamrig.Bus",
+            (Topic::Recorder, Encoding::Json) => "pamrig.Recorder",
         }
     }
 
-    /// The schema encoding (MCAP well-known names).
-    pub fn schema_encoding(self) -> &'static str {
-        match self {
-            Topic::CanRaw => "ros2msg",
-            _ => "jsonschema",
+    /// Whether the topic is written in `encoding` (false only for `/can/raw` in JSON).
+    fn in_cdr(self, encoding: Encoding) -> bool {
+        self == Topic::CanRaw || encoding == Encoding::Cdr
+    }
+
+    /// The schema encoding in a file of `encoding` (MCAP well-known names).
+    pub fn schema_encoding(self, encoding: Encoding) -> &'static str {
+        if self.in_cdr(encoding) {
+            "ros2msg"
+        } else {
+            "jsonschema"
         }
     }
 
-    /// The message encoding (MCAP well-known names).
-    pub fn message_encoding(self) -> &'static str {
-        match self {
-            Topic::CanRaw => "cdr",
-            _ => "json",
+    /// The message encoding in a file of `encoding` (MCAP well-known names).
+    pub fn message_encoding(self, encoding: Encoding) -> &'static str {
+        if self.in_cdr(encoding) { "cdr" } else { "json" }
+    }
+
+    /// The schema text in a file of `encoding`.
+    pub fn schema(self, encoding: Encoding) -> String {
+        if self.in_cdr(encoding) {
+            self.ros2msg().to_owned()
+        } else {
+            self.json_schema()
         }
     }
 
-    /// The schema text.
-    pub fn schema(self) -> String {
+    /// The `ros2msg` schema.
+    pub fn ros2msg(self) -> &'static str {
+        match self {
+            Topic::CanRaw => CAN_FRAME_MSG,
+            Topic::Posture => POSTURE_MSG,
+            Topic::Nodes => NODES_MSG,
+            Topic::Estimates => ESTIMATES_MSG,
+            Topic::Bus => BUS_MSG,
+            Topic::Recorder => RECORDER_MSG,
+        }
+    }
+
+    /// The JSON schema of a decoded topic (`/can/raw` has none: it is always CDR).
+    fn json_schema(self) -> String {
         match self {
             Topic::CanRaw => CAN_FRAME_MSG.to_owned(),
             Topic::Posture => json_schema(
@@ -251,6 +311,166 @@ bool error           # error frame
 uint8 dlc            # data length (the requested length for a remote frame)
 uint8[] data
 ";
+
+/// The separator rosbag2 writes between a message definition and each type it uses.
+macro_rules! msg_separator {
+    () => {
+        "================================================================================\n"
+    };
+}
+
+/// The `ros2msg` schema of `/posture`.
+pub const POSTURE_MSG: &str = "\
+# Posture of one control cycle. Angles in rad.
+uint64 cycle            # control cycle number
+float64 t_s             # time since the trajectory started, s
+bool counted            # counted in the Table I indexes (false during the settle)
+float64[2] theta_rad    # posture theta_x, theta_y, rad
+float64[2] theta_d_rad  # desired posture, rad
+float64[2] e_rad        # tracking error theta - theta_d, rad
+float64[2] z2           # sliding variable z2, rad/s
+";
+
+/// The `ros2msg` schema of `/nodes`.
+pub const NODES_MSG: &str = concat!(
+    "\
+# The three driver nodes in one control cycle.
+uint64 cycle                      # control cycle number
+float64 t_s                       # time since the trajectory started, s
+pamrig_msgs/NodeStatus[3] nodes   # nodes 1, 2, 3
+",
+    msg_separator!(),
+    "\
+MSG: pamrig_msgs/NodeStatus
+uint8 node                # node id
+string nmt                # NMT state
+float64 p_pa              # measured pressure, Pa gauge
+float64 p_d_pa            # desired pressure, Pa gauge
+float64 duty_cmd          # duty command u of the pressure loop, -1..1 (+ fill, - exhaust)
+float64 contraction_m     # muscle contraction, m
+float64 heartbeat_age_s   # time since the last heartbeat, s
+string[] faults           # active faults
+"
+);
+
+/// The `ros2msg` schema of `/estimates`.
+pub const ESTIMATES_MSG: &str = concat!(
+    "\
+# The controller's estimates in one control cycle.
+uint64 cycle          # control cycle number
+float64 t_s           # time since the trajectory started, s
+float64[2] dc1        # lumped disturbance estimate dc1, N m
+float64[3] dc2        # pressure disturbance estimate dc2 per muscle, Pa/s (NaN when not known)
+float64[8] beta_t     # task-space parameter estimates beta_t
+pamrig_msgs/ActuatorEstimates[<=1] beta_p  # actuator parameter estimates (empty when not known)
+",
+    msg_separator!(),
+    "\
+MSG: pamrig_msgs/ActuatorEstimates
+float64[3] muscle_1   # beta_p of muscle 1
+float64[3] muscle_2   # beta_p of muscle 2
+float64[3] muscle_3   # beta_p of muscle 3
+"
+);
+
+/// The `ros2msg` schema of `/bus`.
+pub const BUS_MSG: &str = concat!(
+    "\
+# Bus statistics.
+float64 t_s               # time since the trajectory started, s
+float64 load_pct          # bus load, %
+uint64 frames_rx          # frames received so far
+uint64 frames_tx          # frames sent so far
+uint64 rejected_frames    # received frames that did not decode
+uint64 missed_samples     # samples missing at their cycle
+uint64 error_frames       # error frames received
+uint64 foreign_frames     # frames received on the host's own identifiers: another transmitter's
+pamrig_msgs/ForeignCount[] foreign_by_id   # foreign_frames per identifier
+pamrig_msgs/SyncTiming[<=1] sync_timing    # SYNC timing on the wall clock (empty in lockstep)
+float32[] sync_release_us # release error of every SYNC since the last /bus message, us
+",
+    msg_separator!(),
+    "\
+MSG: pamrig_msgs/ForeignCount
+string id                 # DBC name of the identifier
+uint64 frames             # frames
+",
+    msg_separator!(),
+    "\
+MSG: pamrig_msgs/SyncTiming
+uint64 syncs                          # SYNCs released
+pamrig_msgs/Percentiles sync_jitter_us  # SYNC release error (actual - ideal), us
+pamrig_msgs/Percentiles work_us       # work per cycle, us
+uint64 overruns                       # cycles whose work took longer than the period
+uint64 missed_slots                   # slots that passed with no SYNC
+float64 max_sync_gap_us               # longest time between two SYNCs, us
+float64 period_us                     # SYNC period, us
+float64 span_us                       # first SYNC to the last, us
+",
+    msg_separator!(),
+    "\
+MSG: pamrig_msgs/Percentiles
+float64 p50
+float64 p99
+float64 p999
+float64 max
+"
+);
+
+/// The `ros2msg` schema of `/recorder`.
+pub const RECORDER_MSG: &str = concat!(
+    "\
+# The recorder's counts so far.
+uint64 frames_written                 # messages written on /can/raw
+pamrig_msgs/TopicCounts messages      # messages written per topic
+pamrig_msgs/TopicCounts dropped       # messages dropped per topic
+",
+    msg_separator!(),
+    "\
+MSG: pamrig_msgs/TopicCounts
+uint64 can_raw
+uint64 posture
+uint64 nodes
+uint64 estimates
+uint64 bus
+uint64 recorder
+"
+);
+
+/// The 4-byte encapsulation header of a CDR message: plain CDR, little endian.
+pub(crate) const CDR_LE_HEADER: [u8; 4] = [0x00, 0x01, 0x00, 0x00];
+
+/// Appends the CDR encoding of `msg` (header and body) to `out`.
+pub(crate) fn encode_cdr_message(
+    msg: &impl Serialize,
+    out: &mut Vec<u8>,
+) -> Result<(), cdr_encoding::Error> {
+    out.extend_from_slice(&CDR_LE_HEADER);
+    // The serializer counts alignment from its first byte: the body, after the header.
+    cdr_encoding::to_writer::<_, byteorder::LittleEndian, _>(&mut *out, msg)
+}
+
+/// Decodes a CDR message (header and body) of one of the decoded topics.
+pub(crate) fn decode_cdr_message<T: serde::de::DeserializeOwned>(
+    message: &[u8],
+) -> Result<T, String> {
+    let (header, body) = message
+        .split_at_checked(4)
+        .ok_or("message shorter than its CDR header")?;
+    if header[..2] != CDR_LE_HEADER[..2] {
+        return Err("not little-endian plain CDR".to_owned());
+    }
+    let (msg, used) =
+        cdr_encoding::from_bytes::<T, byteorder::LittleEndian>(body).map_err(|e| e.to_string())?;
+    // A writer may pad the body to a multiple of 4; anything longer is not this message.
+    if body.len() - used > 3 {
+        return Err(format!(
+            "{} bytes after the end of the message",
+            body.len() - used
+        ));
+    }
+    Ok(msg)
+}
 
 /// Which way a frame went, seen from the host.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -622,7 +842,9 @@ pub struct Estimates {
     /// Lumped disturbance estimate d̂c1, N·m.
     #[serde(deserialize_with = "nullable_array")]
     pub dc1: [f64; 2],
-    /// Pressure disturbance estimate d̂c2 per muscle, Pa/s; `None` when not known.
+    /// Pressure disturbance estimate d̂c2 per muscle, Pa/s; `None` when not known
+    /// (JSON writes a NaN as `null` and CDR writes `None` as NaN: either reads back as `None`).
+    #[serde(serialize_with = "ser_optional", deserialize_with = "de_optional")]
     pub dc2: [Option<f64>; 3],
     /// Task-space parameter estimates β̂_t.
     #[serde(deserialize_with = "nullable_array")]
@@ -727,14 +949,44 @@ pub struct RecorderStatus {
 }
 
 /// An `f64` that serde_json wrote as `null` because it was not finite reads back as NaN.
+/// A binary format (CDR) holds the NaN itself.
 fn nullable<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
-    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+    if d.is_human_readable() {
+        Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+    } else {
+        f64::deserialize(d)
+    }
 }
 
 /// [`nullable`] for arrays.
 fn nullable_array<'de, D: Deserializer<'de>, const N: usize>(d: D) -> Result<[f64; N], D::Error>
 where
     [Option<f64>; N]: Deserialize<'de>,
+    [f64; N]: Deserialize<'de>,
 {
-    Ok(<[Option<f64>; N]>::deserialize(d)?.map(|v| v.unwrap_or(f64::NAN)))
+    if d.is_human_readable() {
+        Ok(<[Option<f64>; N]>::deserialize(d)?.map(|v| v.unwrap_or(f64::NAN)))
+    } else {
+        <[f64; N]>::deserialize(d)
+    }
+}
+
+/// Optional numbers as themselves in JSON (`null` when absent); in a binary format
+/// (CDR's `float64[3]`) as plain numbers with NaN for an absent one.
+fn ser_optional<S: serde::Serializer>(v: &[Option<f64>; 3], s: S) -> Result<S::Ok, S::Error> {
+    if s.is_human_readable() {
+        v.serialize(s)
+    } else {
+        v.map(|x| x.unwrap_or(f64::NAN)).serialize(s)
+    }
+}
+
+/// Reads what [`ser_optional`] writes; a NaN (or JSON's `null`) is `None`.
+fn de_optional<'de, D: Deserializer<'de>>(d: D) -> Result<[Option<f64>; 3], D::Error> {
+    let v = if d.is_human_readable() {
+        <[Option<f64>; 3]>::deserialize(d)?
+    } else {
+        <[f64; 3]>::deserialize(d)?.map(Some)
+    };
+    Ok(v.map(|x| x.filter(|x| !x.is_nan())))
 }

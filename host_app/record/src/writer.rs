@@ -13,7 +13,8 @@ use std::time::{Duration, Instant};
 use socketcan::CanAnyFrame;
 
 use crate::topics::{
-    BusStatus, Direction, Estimates, Nodes, Posture, RawFrame, RecorderStatus, Topic, TopicCounts,
+    BusStatus, Direction, Encoding, Estimates, Nodes, Posture, RawFrame, RecorderStatus, Topic,
+    TopicCounts, encode_cdr_message,
 };
 
 /// Name of the metadata record that describes the run.
@@ -83,6 +84,8 @@ pub struct RecordOptions {
     pub compression: ChunkCompression,
     /// Longest time a chunk stays open, and period of `/recorder`.
     pub flush_period: Duration,
+    /// How the decoded topics are encoded.
+    pub encoding: Encoding,
 }
 
 impl Default for RecordOptions {
@@ -96,6 +99,7 @@ impl Default for RecordOptions {
             // default level 3 (the recorder benchmark), for files 1.5 times the size.
             compression: ChunkCompression::Zstd { level: -5 },
             flush_period: Duration::from_secs(1),
+            encoding: Encoding::Cdr,
         }
     }
 }
@@ -362,6 +366,7 @@ struct McapOut {
     last_log_time_ns: u64,
     buf: Vec<u8>,
     mode: RecordMode,
+    encoding: Encoding,
 }
 
 impl McapOut {
@@ -404,16 +409,16 @@ impl McapOut {
         for topic in Topic::ALL {
             let schema = writer
                 .add_schema(
-                    topic.schema_name(),
-                    topic.schema_encoding(),
-                    topic.schema().as_bytes(),
+                    topic.schema_name(options.encoding),
+                    topic.schema_encoding(options.encoding),
+                    topic.schema(options.encoding).as_bytes(),
                 )
                 .map_err(err)?;
             channels[topic as usize] = writer
                 .add_channel(
                     schema,
                     topic.name(),
-                    topic.message_encoding(),
+                    topic.message_encoding(options.encoding),
                     &BTreeMap::new(),
                 )
                 .map_err(err)?;
@@ -429,6 +434,7 @@ impl McapOut {
             last_log_time_ns: 0,
             buf: Vec::with_capacity(4096),
             mode: options.mode,
+            encoding: options.encoding,
         })
     }
 
@@ -518,19 +524,27 @@ impl McapOut {
                 f.encode_cdr(&mut self.buf);
                 (Topic::CanRaw, f.timestamp_ns)
             }
-            Item::Posture(t, m) => (Topic::Posture, self.json(t, &*m)),
-            Item::Nodes(t, m) => (Topic::Nodes, self.json(t, &*m)),
-            Item::Estimates(t, m) => (Topic::Estimates, self.json(t, &*m)),
-            Item::Bus(t, m) => (Topic::Bus, self.json(t, &*m)),
+            Item::Posture(t, m) => (Topic::Posture, self.encode(t, &*m)),
+            Item::Nodes(t, m) => (Topic::Nodes, self.encode(t, &*m)),
+            Item::Estimates(t, m) => (Topic::Estimates, self.encode(t, &*m)),
+            Item::Bus(t, m) => (Topic::Bus, self.encode(t, &*m)),
             Item::Finish => return Ok(()),
         };
         self.write_buf(topic, log_time_ns)
     }
 
-    /// Serialises `msg` into the buffer; returns `log_time_ns`.
-    fn json(&mut self, log_time_ns: u64, msg: &impl serde::Serialize) -> u64 {
-        // Writing plain structs of numbers, strings and arrays into a Vec cannot fail.
-        let _ = serde_json::to_writer(&mut self.buf, msg);
+    /// Serialises `msg` into the buffer in the recording's encoding; returns `log_time_ns`.
+    fn encode(&mut self, log_time_ns: u64, msg: &impl serde::Serialize) -> u64 {
+        // Writing plain structs of numbers, strings, arrays and maps (all of known
+        // length) into a Vec fails in neither format.
+        match self.encoding {
+            Encoding::Cdr => {
+                let _ = encode_cdr_message(msg, &mut self.buf);
+            }
+            Encoding::Json => {
+                let _ = serde_json::to_writer(&mut self.buf, msg);
+            }
+        }
         log_time_ns
     }
 
@@ -562,7 +576,7 @@ impl McapOut {
             dropped: dropped.snapshot(),
         };
         self.buf.clear();
-        let t = self.json(self.last_log_time_ns, &status);
+        let t = self.encode(self.last_log_time_ns, &status);
         self.write_buf(Topic::Recorder, t)
     }
 }
