@@ -1,30 +1,43 @@
 #!/usr/bin/env python3
-"""Reads a pamrig recording with PyPI's `mcap` package, as a user's script would.
+"""Reads a pamrig recording with PyPI's `mcap` and `mcap-ros2-support`, as a user's script would.
 
-    python3 tests/mcap_check.py FILE.mcap EXPECTED_CAN_RAW_COUNT
+    python3 tests/mcap_check.py FILE.mcap EXPECTED_CAN_RAW_COUNT [--same-counts-as COUNTS.json]
 
-Counts the messages per topic, decodes every /can/raw message (CDR) and every JSON
-message, checks the schemas and the "run" metadata, that every /nodes entry carries
-the node's duty command `duty_cmd` (protocol version 2 on) in -1..1, and fails unless
-/can/raw holds EXPECTED_CAN_RAW_COUNT messages and the recorder's own counts agree
-with the file.
+Counts the messages per topic and decodes every message: the ROS 2 ones (ros2msg + CDR,
+every topic of a new recording) with mcap-ros2-support's decoder, the JSON ones (the decoded
+topics of an older recording, or of `--log-encoding json`) with `json`; /can/raw is also
+decoded by hand from the layout the docs give. Checks the schemas, the "run" metadata, that
+every /nodes entry carries the node's duty command `duty_cmd` (protocol version 2 on) in
+-1..1, and fails unless /can/raw holds EXPECTED_CAN_RAW_COUNT messages and the recorder's
+own counts agree with the file. With --same-counts-as, also fails unless the counts per
+topic are those of COUNTS.json (what tests/foxglove/check.mjs printed for the same file).
 """
 
 import json
+import math
 import struct
 import sys
 from collections import Counter
 
 from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
 
+TOPICS = ("/can/raw", "/posture", "/nodes", "/estimates", "/bus", "/recorder")
+CAN_RAW = ("pamrig_msgs/msg/CanFrame", "ros2msg", "cdr")
+# Schema name, schema encoding and message encoding of the decoded topics, per encoding.
 EXPECTED = {
-    "/can/raw": ("pamrig_msgs/msg/CanFrame", "ros2msg", "cdr"),
-    "/posture": ("pamrig.Posture", "jsonschema", "json"),
-    "/nodes": ("pamrig.Nodes", "jsonschema", "json"),
-    "/estimates": ("pamrig.Estimates", "jsonschema", "json"),
-    "/bus": ("pamrig.Bus", "jsonschema", "json"),
-    "/recorder": ("pamrig.Recorder", "jsonschema", "json"),
+    "cdr": {t: (f"pamrig_msgs/msg/{t[1:].capitalize()}", "ros2msg", "cdr") for t in TOPICS[1:]},
+    "json": {t: (f"pamrig.{t[1:].capitalize()}", "jsonschema", "json") for t in TOPICS[1:]},
 }
+
+
+def as_dict(value):
+    """A decoded ROS 2 message (or a JSON object) as plain dicts and lists."""
+    if isinstance(value, (list, tuple)):
+        return [as_dict(v) for v in value]
+    if hasattr(value, "__slots__"):
+        return {k: as_dict(getattr(value, k)) for k in value.__slots__}
+    return value
 
 
 def decode_can_frame(data: bytes) -> dict:
@@ -63,44 +76,78 @@ def decode_can_frame(data: bytes) -> dict:
 
 
 def main() -> int:
-    if len(sys.argv) != 3:
+    args = sys.argv[1:]
+    same_as = None
+    if len(args) == 4 and args[2] == "--same-counts-as":
+        same_as = args[3]
+        args = args[:2]
+    if len(args) != 2:
         print(__doc__, file=sys.stderr)
         return 2
-    path, expected_frames = sys.argv[1], int(sys.argv[2])
+    path, expected_frames = args[0], int(args[1])
     counts: Counter = Counter()
     last_recorder = None
     failures = []
     nodes_schema_has_duty_cmd = None
+    encodings = set()
+    ros2 = DecoderFactory()
+    decoders = {}
     with open(path, "rb") as f:
         reader = make_reader(f)
         for schema, channel, message in reader.iter_messages():
             topic = channel.topic
             counts[topic] += 1
-            want = EXPECTED.get(topic)
             got = (schema.name, schema.encoding, channel.message_encoding)
+            if topic == "/can/raw":
+                want = CAN_RAW
+            else:
+                encoding = "json" if channel.message_encoding == "json" else "cdr"
+                encodings.add(encoding)
+                want = EXPECTED[encoding].get(topic)
             if want != got:
                 failures.append(f"{topic}: schema {got}, expected {want}")
                 continue
+            if channel.message_encoding == "cdr":
+                if schema.id not in decoders:
+                    decoders[schema.id] = ros2.decoder_for("cdr", schema)
+                try:
+                    value = as_dict(decoders[schema.id](message.data))
+                except Exception as e:  # noqa: BLE001 - any failure to decode is the finding
+                    failures.append(f"{topic} {message.sequence}: does not decode: {e!r}")
+                    continue
+            else:
+                value = json.loads(message.data)
             if topic == "/can/raw":
                 frame = decode_can_frame(message.data)
                 if frame["timestamp_ns"] != message.log_time:
                     failures.append(f"/can/raw {message.sequence}: timestamp != log time")
-            else:
-                value = json.loads(message.data)
-                if topic == "/recorder":
-                    last_recorder = value
-                if topic == "/nodes":
-                    if nodes_schema_has_duty_cmd is None:
+                if frame["id"] != value["id"] or frame["data"] != bytes(value["data"]):
+                    failures.append(f"/can/raw {message.sequence}: the two decoders disagree")
+            if topic == "/recorder":
+                last_recorder = value
+            if topic == "/nodes":
+                if nodes_schema_has_duty_cmd is None:
+                    if schema.encoding == "ros2msg":
+                        fields = {
+                            line.split()[1]
+                            for line in schema.data.decode().splitlines()
+                            if len(line.split()) > 1 and not line.startswith(("#", "MSG:", "="))
+                        }
+                        nodes_schema_has_duty_cmd = "duty_cmd" in fields and "duty" not in fields
+                    else:
                         props = json.loads(schema.data)["properties"]["nodes"]["items"]["properties"]
                         nodes_schema_has_duty_cmd = "duty_cmd" in props and "duty" not in props
-                    for node in value["nodes"]:
-                        u = node.get("duty_cmd", "missing")
-                        if "duty" in node or not (u is None or (isinstance(u, (int, float)) and -1 <= u <= 1)):
-                            failures.append(f"/nodes {message.sequence}: node {node.get('node')} duty_cmd {u!r}")
-                            break
+                for node in value["nodes"]:
+                    u = node.get("duty_cmd", "missing")
+                    if isinstance(u, float) and math.isnan(u):
+                        u = None  # CDR holds a NaN where JSON writes null
+                    if "duty" in node or not (u is None or (isinstance(u, (int, float)) and -1 <= u <= 1)):
+                        failures.append(f"/nodes {message.sequence}: node {node.get('node')} duty_cmd {u!r}")
+                        break
         run = {m.name: m.metadata for m in reader.iter_metadata()}
     for topic in sorted(counts):
         print(f"{topic:12} {counts[topic]:8}")
+    print(f"decoded topics in {', '.join(sorted(encodings)) or 'no encoding'}")
     ok = 0
 
     def check(cond: bool, what: str) -> None:
@@ -110,6 +157,12 @@ def main() -> int:
         else:
             failures.append(what)
 
+    check(len(encodings) <= 1, f"the decoded topics mix encodings: {sorted(encodings)}")
+    if same_as is not None:
+        with open(same_as, encoding="utf-8") as f:
+            theirs = json.load(f)
+        check(theirs == dict(counts), f"counts per topic {dict(sorted(counts.items()))}, "
+              f"{same_as} says {theirs}")
     check(counts["/can/raw"] == expected_frames,
           f"/can/raw has {counts['/can/raw']} messages, expected {expected_frames}")
     check("run" in run and "sync_period_s" in run["run"], "no run metadata with sync_period_s")
@@ -121,7 +174,7 @@ def main() -> int:
     check(counts["/nodes"] == 0 or nodes_schema_has_duty_cmd is True,
           "the /nodes schema does not describe duty_cmd (or still describes duty)")
     if "recorder" in run:
-        for topic in EXPECTED:
+        for topic in TOPICS:
             written = int(run["recorder"].get(f"messages {topic}", -1))
             check(written == counts[topic],
                   f"recorder metadata says {written} on {topic}, file has {counts[topic]}")

@@ -18,8 +18,8 @@ use pamrig_protocol::embedded_can::{Frame as _, StandardId};
 use pamrig_record::read::{Entry, RecordingReader};
 use pamrig_record::synthetic::SyntheticRig;
 use pamrig_record::{
-    BusStatus, ChunkCompression, Direction, Estimates, Nodes, Posture, RecordMode, RecordOptions,
-    Recorder, Topic,
+    BusStatus, ChunkCompression, Direction, Encoding, Estimates, Nodes, Posture, RecordMode,
+    RecordOptions, Recorder, Topic,
 };
 use pamrig_session::BuiltinRig;
 use pamrig_sim::PlantFile;
@@ -61,11 +61,34 @@ fn run_spec(duration_s: f64) -> RunSpec {
     }
 }
 
+/// The options of a run's recording in `mode`: the defaults, or what the environment asks
+/// for, to compare: `PAMRIG_BENCH_COMPRESSION` (`none` or a zstd level),
+/// `PAMRIG_BENCH_CHUNK_KIB`, `PAMRIG_BENCH_ENCODING` (`cdr` or `json`).
+fn run_options(mode: RecordMode) -> RecordOptions {
+    let mut options = RecordOptions::with_mode(mode);
+    if let Ok(c) = std::env::var("PAMRIG_BENCH_COMPRESSION") {
+        options.compression = match c.as_str() {
+            "none" => ChunkCompression::None,
+            level => ChunkCompression::Zstd {
+                level: level
+                    .parse()
+                    .expect("PAMRIG_BENCH_COMPRESSION: none or a zstd level"),
+            },
+        };
+    }
+    if let Ok(kib) = std::env::var("PAMRIG_BENCH_CHUNK_KIB") {
+        options.chunk_size_bytes = kib.parse::<u64>().expect("PAMRIG_BENCH_CHUNK_KIB") * 1024;
+    }
+    if let Ok(e) = std::env::var("PAMRIG_BENCH_ENCODING") {
+        options.encoding = Encoding::from_name(&e).expect("PAMRIG_BENCH_ENCODING: cdr or json");
+    }
+    options
+}
+
 /// Runs `spec` on the built-in rig, recording to `path` in `mode` if given, to the file's end.
 fn run_recorded(spec: &RunSpec, record: Option<(&Path, RecordMode)>) -> u64 {
-    let recorder = record.map(|(path, mode)| {
-        Recorder::create_with(path, &metadata(), &RecordOptions::with_mode(mode)).unwrap()
-    });
+    let recorder = record
+        .map(|(path, mode)| Recorder::create_with(path, &metadata(), &run_options(mode)).unwrap());
     let link = BuiltinRig::new(&spec.plant, spec.sync_period_s);
     let r = run_on(
         spec,
@@ -325,5 +348,91 @@ fn closed_loop_log(c: &mut Criterion) {
     let _ = std::fs::remove_file(&path);
 }
 
-criterion_group!(benches, bench, topics, closed_loop_log);
+/// CPU time of the whole process so far (every thread, finished ones included), s.
+fn process_cpu_s() -> f64 {
+    use nix::sys::resource::{UsageWho, getrusage};
+    let u = getrusage(UsageWho::RUSAGE_SELF).unwrap();
+    let s = |t: nix::sys::time::TimeVal| t.tv_sec() as f64 + t.tv_usec() as f64 * 1e-6;
+    s(u.user_time()) + s(u.system_time())
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        (v[n / 2 - 1] + v[n / 2]) / 2.0
+    }
+}
+
+/// What a lossless recording costs a lockstep run in CPU time and in wall time: pairs of
+/// sixty simulated seconds of the sine on the built-in rig, one without recording and one
+/// recording every topic to a finished file with the default options, in turn. CPU time
+/// is the process's (the writer thread's included), so the ratio is what a one-core
+/// machine would see. Prints medians over the pairs (`PAMRIG_BENCH_PAIRS`, default 7)
+/// and the ratios of the medians. Not a criterion measurement: criterion times the wall
+/// clock only.
+fn closed_loop_cpu(_: &mut Criterion) {
+    // Criterion's filter, if one was given: run only when it selects this bench.
+    let name = "closed_loop_cpu/sixty_simulated_seconds";
+    let filters: Vec<String> = std::env::args()
+        .skip(1)
+        .filter(|a| !a.starts_with('-'))
+        .collect();
+    if !filters.is_empty() && !filters.iter().any(|f| name.contains(f.as_str())) {
+        return;
+    }
+    let pairs: usize = std::env::var("PAMRIG_BENCH_PAIRS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(7)
+        .max(1);
+    let path = temp_path("cpu");
+    let spec = run_spec(60.0);
+    let measure = |record: bool| {
+        let (cpu0, wall0) = (process_cpu_s(), Instant::now());
+        let dropped = run_recorded(&spec, record.then_some((&path, RecordMode::Lossless)));
+        let (cpu, wall) = (process_cpu_s() - cpu0, wall0.elapsed().as_secs_f64());
+        assert_eq!(dropped, 0);
+        (cpu, wall)
+    };
+    // One of each first, not counted: caches, page faults of the first file.
+    measure(false);
+    measure(true);
+    let (mut cpu_off, mut wall_off, mut cpu_on, mut wall_on) = (vec![], vec![], vec![], vec![]);
+    let mut ratios = vec![];
+    for _ in 0..pairs {
+        let (c0, w0) = measure(false);
+        let (c1, w1) = measure(true);
+        eprintln!(
+            "{name}: pair: no_log cpu {c0:.3} s wall {w0:.3} s; log_lossless cpu {c1:.3} s \
+             wall {w1:.3} s; cpu ratio {:.2}",
+            c1 / c0
+        );
+        cpu_off.push(c0);
+        wall_off.push(w0);
+        cpu_on.push(c1);
+        wall_on.push(w1);
+        ratios.push(c1 / c0);
+    }
+    let size = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
+    let (c0, w0, c1, w1) = (
+        median(&mut cpu_off),
+        median(&mut wall_off),
+        median(&mut cpu_on),
+        median(&mut wall_on),
+    );
+    eprintln!(
+        "{name}: medians over {pairs} pairs: no_log cpu {c0:.3} s wall {w0:.3} s; \
+         log_lossless cpu {c1:.3} s wall {w1:.3} s; CPU ratio {:.2}x (median of the pairs' \
+         ratios {:.2}x), wall ratio {:.2}x; file {size} bytes",
+        c1 / c0,
+        median(&mut ratios),
+        w1 / w0
+    );
+    let _ = std::fs::remove_file(&path);
+}
+
+criterion_group!(benches, bench, topics, closed_loop_log, closed_loop_cpu);
 criterion_main!(benches);
