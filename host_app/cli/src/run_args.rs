@@ -61,9 +61,19 @@ pub(crate) struct RunArgs {
     /// Record the CAN traffic to an MCAP file.
     #[arg(long, value_name = "FILE.mcap")]
     log: Option<std::path::PathBuf>,
+    /// Encoding of the decoded topics in the --log file: ROS 2 CDR, or JSON (as
+    /// recordings of older versions; larger, and slower to write). /can/raw is CDR in both.
+    #[arg(long, value_enum, default_value = "cdr", requires = "log")]
+    log_encoding: LogEncodingArg,
     /// Print one JSON object instead of the table.
     #[arg(long)]
     json: bool,
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+enum LogEncodingArg {
+    Cdr,
+    Json,
 }
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug)]
@@ -170,7 +180,13 @@ pub(crate) fn run(args: RunArgs, mut out: impl Write) -> anyhow::Result<()> {
             Recorder::create_with(
                 path,
                 &metadata(&spec, &plant_name),
-                &RecordOptions::with_mode(mode),
+                &RecordOptions {
+                    encoding: match args.log_encoding {
+                        LogEncodingArg::Cdr => pamrig_record::Encoding::Cdr,
+                        LogEncodingArg::Json => pamrig_record::Encoding::Json,
+                    },
+                    ..RecordOptions::with_mode(mode)
+                },
             )
             .with_context(|| format!("--log {}", path.display()))?,
         ),

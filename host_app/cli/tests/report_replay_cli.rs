@@ -370,3 +370,40 @@ fn report_counts_the_nodes_faults_and_shows_the_foreign_frames() {
         "{text}"
     );
 }
+
+#[test]
+fn report_and_replay_read_an_older_json_recording_as_they_read_a_new_cdr_one() {
+    // Written by `record_synthetic --cycles 20` of a pamrig whose decoded topics were JSON.
+    let old = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../record/tests/data/synthetic-json.mcap"
+    );
+    let dir = TempDir::new("old-json");
+    let new = dir.0.join("new.mcap");
+    let options = pamrig_record::RecordOptions::with_mode(pamrig_record::RecordMode::Lossless);
+    assert_eq!(options.encoding, pamrig_record::Encoding::Cdr);
+    let recorder = Recorder::create_with(&new, &run_metadata("15"), &options).unwrap();
+    let mut rig = pamrig_record::synthetic::SyntheticRig::new(1_700_000_000_000_000_000);
+    let h = recorder.handle();
+    for _ in 0..20 {
+        rig.record_cycle(&h);
+    }
+    drop(h);
+    recorder.finish().unwrap();
+    let new = new.to_str().unwrap();
+    let report = |path: &str| {
+        let (out, err, code) = pamrig(&["report", path, "--json", "--no-figures"]);
+        assert_eq!(code, 0, "{path}: {err}");
+        let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+        assert_eq!(v["truncated"], serde_json::Value::Null, "{path}");
+        assert_eq!(v["samples"], 20, "{path}: {out}");
+        v["l2_e_deg"].clone()
+    };
+    assert_eq!(report(old), report(new));
+    let (old_lines, err, code) = pamrig(&["replay", old]);
+    assert_eq!(code, 0, "{err}");
+    let (new_lines, err, code) = pamrig(&["replay", new]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(old_lines.lines().count(), 143);
+    assert_eq!(old_lines, new_lines);
+}

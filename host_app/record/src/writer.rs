@@ -6,7 +6,7 @@ use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::mpsc::{self, Receiver, RecvTimeoutError, SyncSender, TrySendError};
+use std::sync::mpsc::{self, Receiver, SyncSender, TryRecvError, TrySendError};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
@@ -24,6 +24,13 @@ pub const RECORDER_METADATA: &str = "recorder";
 
 /// How long a [`RecordMode::Lossless`] handle sleeps before it tries a full queue again.
 const LOSSLESS_RETRY: Duration = Duration::from_micros(200);
+
+/// How long the writer sleeps when it has emptied the queue: at the rig's 5 000 items/s,
+/// ten items, and 500 wake-ups a second.
+const IDLE_POLL: Duration = Duration::from_millis(2);
+
+/// Items the writer writes between two readings of the clock.
+const CLOCK_EVERY: usize = 256;
 
 /// Key of the run metadata that says the [`RecordMode`] (`lossless` or `realtime`).
 pub const RECORDER_MODE_KEY: &str = "recorder_mode";
@@ -455,19 +462,17 @@ impl McapOut {
     ) -> Result<RecordStats, RecordError> {
         let mut next_flush = Instant::now() + flush_period;
         'run: loop {
-            let wait = next_flush.saturating_duration_since(Instant::now());
-            match rx.recv_timeout(wait) {
-                Ok(Item::Finish) | Err(RecvTimeoutError::Disconnected) => break,
-                Ok(item) => self.write_item(item)?,
-                Err(RecvTimeoutError::Timeout) => {}
-            }
-            // Then what else is queued, up to a batch: reading the clock for every item
-            // would cost more than writing a frame.
-            for _ in 1..64 {
+            // Everything queued, reading the clock only every so many items: reading it
+            // for every item would cost more than writing a frame.
+            let mut drained = false;
+            for _ in 0..CLOCK_EVERY {
                 match rx.try_recv() {
-                    Ok(Item::Finish) => break 'run,
+                    Ok(Item::Finish) | Err(TryRecvError::Disconnected) => break 'run,
                     Ok(item) => self.write_item(item)?,
-                    Err(_) => break,
+                    Err(TryRecvError::Empty) => {
+                        drained = true;
+                        break;
+                    }
                 }
             }
             let now = Instant::now();
@@ -475,6 +480,13 @@ impl McapOut {
                 self.write_status(dropped)?;
                 self.writer.flush().map_err(|e| self.err(e))?;
                 next_flush = now + flush_period;
+            }
+            if drained {
+                // Poll rather than block in the queue's `recv`: a blocked receiver makes
+                // every handle's send a system call to wake it, on the control loop's
+                // thread. Asleep, the writer costs a wake-up per period, and the queue
+                // holds what comes meanwhile.
+                std::thread::sleep(IDLE_POLL.min(next_flush.saturating_duration_since(now)));
             }
         }
         // Whatever a handle queued after the finish request is not written: count it.
