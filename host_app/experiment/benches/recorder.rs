@@ -4,7 +4,7 @@
 //! per topic, on messages of a real closed-loop run; and what recording costs a lockstep
 //! run (ten simulated seconds on the built-in rig without `--log`, and with it).
 
-#![allow(missing_docs, clippy::unwrap_used)]
+#![allow(missing_docs, clippy::unwrap_used, clippy::expect_used)]
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
