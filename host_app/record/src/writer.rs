@@ -6,14 +6,15 @@ use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::mpsc::{self, Receiver, RecvTimeoutError, SyncSender, TrySendError};
+use std::sync::mpsc::{self, Receiver, SyncSender, TryRecvError, TrySendError};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use socketcan::CanAnyFrame;
 
 use crate::topics::{
-    BusStatus, Direction, Estimates, Nodes, Posture, RawFrame, RecorderStatus, Topic, TopicCounts,
+    BusStatus, Direction, Encoding, Estimates, Nodes, Posture, RawFrame, RecorderStatus, Topic,
+    TopicCounts, encode_cdr_message,
 };
 
 /// Name of the metadata record that describes the run.
@@ -23,6 +24,13 @@ pub const RECORDER_METADATA: &str = "recorder";
 
 /// How long a [`RecordMode::Lossless`] handle sleeps before it tries a full queue again.
 const LOSSLESS_RETRY: Duration = Duration::from_micros(200);
+
+/// How long the writer sleeps when it has emptied the queue: at the rig's 5 000 items/s,
+/// ten items, and 500 wake-ups a second.
+const IDLE_POLL: Duration = Duration::from_millis(2);
+
+/// Items the writer writes between two readings of the clock.
+const CLOCK_EVERY: usize = 256;
 
 /// Key of the run metadata that says the [`RecordMode`] (`lossless` or `realtime`).
 pub const RECORDER_MODE_KEY: &str = "recorder_mode";
@@ -83,6 +91,8 @@ pub struct RecordOptions {
     pub compression: ChunkCompression,
     /// Longest time a chunk stays open, and period of `/recorder`.
     pub flush_period: Duration,
+    /// How the decoded topics are encoded.
+    pub encoding: Encoding,
 }
 
 impl Default for RecordOptions {
@@ -96,6 +106,7 @@ impl Default for RecordOptions {
             // default level 3 (the recorder benchmark), for files 1.5 times the size.
             compression: ChunkCompression::Zstd { level: -5 },
             flush_period: Duration::from_secs(1),
+            encoding: Encoding::Cdr,
         }
     }
 }
@@ -362,6 +373,7 @@ struct McapOut {
     last_log_time_ns: u64,
     buf: Vec<u8>,
     mode: RecordMode,
+    encoding: Encoding,
 }
 
 impl McapOut {
@@ -404,16 +416,16 @@ impl McapOut {
         for topic in Topic::ALL {
             let schema = writer
                 .add_schema(
-                    topic.schema_name(),
-                    topic.schema_encoding(),
-                    topic.schema().as_bytes(),
+                    topic.schema_name(options.encoding),
+                    topic.schema_encoding(options.encoding),
+                    topic.schema(options.encoding).as_bytes(),
                 )
                 .map_err(err)?;
             channels[topic as usize] = writer
                 .add_channel(
                     schema,
                     topic.name(),
-                    topic.message_encoding(),
+                    topic.message_encoding(options.encoding),
                     &BTreeMap::new(),
                 )
                 .map_err(err)?;
@@ -429,6 +441,7 @@ impl McapOut {
             last_log_time_ns: 0,
             buf: Vec::with_capacity(4096),
             mode: options.mode,
+            encoding: options.encoding,
         })
     }
 
@@ -449,19 +462,17 @@ impl McapOut {
     ) -> Result<RecordStats, RecordError> {
         let mut next_flush = Instant::now() + flush_period;
         'run: loop {
-            let wait = next_flush.saturating_duration_since(Instant::now());
-            match rx.recv_timeout(wait) {
-                Ok(Item::Finish) | Err(RecvTimeoutError::Disconnected) => break,
-                Ok(item) => self.write_item(item)?,
-                Err(RecvTimeoutError::Timeout) => {}
-            }
-            // Then what else is queued, up to a batch: reading the clock for every item
-            // would cost more than writing a frame.
-            for _ in 1..64 {
+            // Everything queued, reading the clock only every so many items: reading it
+            // for every item would cost more than writing a frame.
+            let mut drained = false;
+            for _ in 0..CLOCK_EVERY {
                 match rx.try_recv() {
-                    Ok(Item::Finish) => break 'run,
+                    Ok(Item::Finish) | Err(TryRecvError::Disconnected) => break 'run,
                     Ok(item) => self.write_item(item)?,
-                    Err(_) => break,
+                    Err(TryRecvError::Empty) => {
+                        drained = true;
+                        break;
+                    }
                 }
             }
             let now = Instant::now();
@@ -469,6 +480,13 @@ impl McapOut {
                 self.write_status(dropped)?;
                 self.writer.flush().map_err(|e| self.err(e))?;
                 next_flush = now + flush_period;
+            }
+            if drained {
+                // Poll rather than block in the queue's `recv`: a blocked receiver makes
+                // every handle's send a system call to wake it, on the control loop's
+                // thread. Asleep, the writer costs a wake-up per period, and the queue
+                // holds what comes meanwhile.
+                std::thread::sleep(IDLE_POLL.min(next_flush.saturating_duration_since(now)));
             }
         }
         // Whatever a handle queued after the finish request is not written: count it.
@@ -518,19 +536,27 @@ impl McapOut {
                 f.encode_cdr(&mut self.buf);
                 (Topic::CanRaw, f.timestamp_ns)
             }
-            Item::Posture(t, m) => (Topic::Posture, self.json(t, &*m)),
-            Item::Nodes(t, m) => (Topic::Nodes, self.json(t, &*m)),
-            Item::Estimates(t, m) => (Topic::Estimates, self.json(t, &*m)),
-            Item::Bus(t, m) => (Topic::Bus, self.json(t, &*m)),
+            Item::Posture(t, m) => (Topic::Posture, self.encode(t, &*m)),
+            Item::Nodes(t, m) => (Topic::Nodes, self.encode(t, &*m)),
+            Item::Estimates(t, m) => (Topic::Estimates, self.encode(t, &*m)),
+            Item::Bus(t, m) => (Topic::Bus, self.encode(t, &*m)),
             Item::Finish => return Ok(()),
         };
         self.write_buf(topic, log_time_ns)
     }
 
-    /// Serialises `msg` into the buffer; returns `log_time_ns`.
-    fn json(&mut self, log_time_ns: u64, msg: &impl serde::Serialize) -> u64 {
-        // Writing plain structs of numbers, strings and arrays into a Vec cannot fail.
-        let _ = serde_json::to_writer(&mut self.buf, msg);
+    /// Serialises `msg` into the buffer in the recording's encoding; returns `log_time_ns`.
+    fn encode(&mut self, log_time_ns: u64, msg: &impl serde::Serialize) -> u64 {
+        // Writing plain structs of numbers, strings, arrays and maps (all of known
+        // length) into a Vec fails in neither format.
+        match self.encoding {
+            Encoding::Cdr => {
+                let _ = encode_cdr_message(msg, &mut self.buf);
+            }
+            Encoding::Json => {
+                let _ = serde_json::to_writer(&mut self.buf, msg);
+            }
+        }
         log_time_ns
     }
 
@@ -562,7 +588,7 @@ impl McapOut {
             dropped: dropped.snapshot(),
         };
         self.buf.clear();
-        let t = self.json(self.last_log_time_ns, &status);
+        let t = self.encode(self.last_log_time_ns, &status);
         self.write_buf(Topic::Recorder, t)
     }
 }
