@@ -159,4 +159,8 @@ impl AnalogFrontEnd for BurstAt<'_> {
     fn burst(&mut self, i: usize, n: u16) -> &[f64] {
         self.pressure.burst_values(i, self.t_s, n)
     }
+
+    fn burst_sum(&mut self, i: usize, n: u16) -> f64 {
+        self.pressure.burst_sum(i, self.t_s, n)
+    }
 }

@@ -20,6 +20,7 @@ pub mod lugre;
 pub mod mech_params;
 pub mod muscle;
 pub mod node_storage;
+pub mod oversampling;
 pub mod params;
 pub mod plant;
 pub mod rig;

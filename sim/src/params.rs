@@ -251,6 +251,29 @@ pub struct Sensors {
     pub pressure_quantum_pa: f64,
     /// Pressure transducer noise, Pa.
     pub pressure_noise_pa: f64,
+    /// How the mean of an oversampled reading's conversions is drawn
+    /// (`oversampling = "distribution" | "conversions"`, default
+    /// `"distribution"`; see [`crate::oversampling`]).
+    #[serde(default, skip_serializing_if = "Oversampling::is_default")]
+    pub oversampling: Oversampling,
+}
+
+/// How the mean of N oversampled conversions is drawn.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Oversampling {
+    /// From the mean's distribution, a few draws per reading.
+    #[default]
+    Distribution,
+    /// Conversion by conversion, a noise deviate each (the reference).
+    Conversions,
+}
+
+impl Oversampling {
+    /// Whether this is the default (left out when a plant file is written).
+    pub fn is_default(&self) -> bool {
+        *self == Self::default()
+    }
 }
 
 /// Initial state.

@@ -6,16 +6,20 @@
 //! own noise and quantised after it, so the mean's noise falls as about
 //! 1/√N only as far as the noise dithers the quantum, as on a real ADC.
 //!
-//! A single conversion draws from the transducers' ChaCha8 stream. The
-//! conversions of an oversampled reading, a few hundred thousand per
-//! simulated second, draw from a xoshiro256++ stream seeded from it: about
-//! twice as fast for the same normal distribution, and as deterministic.
+//! A single conversion draws from the transducers' ChaCha8 stream. An
+//! oversampled reading draws from a xoshiro256++ stream seeded from it.
+//! By default (`oversampling = "distribution"` in `[truth.sensors]`) it
+//! draws the mean of its N conversions from that mean's distribution, a
+//! few draws per reading ([`crate::oversampling`]); with `"conversions"`
+//! it draws each conversion's noise and quantises it, the reference the
+//! default is tested against.
 
 use rand_chacha::ChaCha8Rng;
 use rand_core::{Rng, SeedableRng, TryRng};
 use rand_distr::{Distribution, Normal};
 
-use crate::params::Sensors;
+use crate::oversampling::ChannelDraw;
+use crate::params::{Oversampling, Sensors};
 
 /// What one muscle's transducers read.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -32,6 +36,12 @@ pub struct Transducers {
     config: Sensors,
     rng: ChaCha8Rng,
     conversions: Xoshiro256PlusPlus,
+    /// The length and the pressure channel's draws of a mean (None: conversion by conversion).
+    draws: Option<[ChannelDraw; 2]>,
+    /// The pressure channel's stream when drawing means (the length's is
+    /// `conversions`): how many numbers a draw takes depends on the value,
+    /// and a change to one channel's values leaves the other's readings alone.
+    pressure_draws: Xoshiro256PlusPlus,
 }
 
 /// The xoshiro256++ generator of Blackman and Vigna (2019): 256 bits of
@@ -88,6 +98,13 @@ impl TryRng for Xoshiro256PlusPlus {
 pub trait AnalogFrontEnd {
     /// What the electronics add to each of muscle `i`'s `n` conversions, in order.
     fn burst(&mut self, i: usize, n: u16) -> &[f64];
+
+    /// The sum of what [`burst`](Self::burst) would add, drawn as one
+    /// (the front end's state left as after that burst); by default the
+    /// sum of a burst.
+    fn burst_sum(&mut self, i: usize, n: u16) -> f64 {
+        self.burst(i, n).iter().sum()
+    }
 }
 
 /// Rounds to the nearest multiple of `quantum` (unchanged when `quantum` is 0).
@@ -115,10 +132,22 @@ impl Transducers {
         let conversions = Xoshiro256PlusPlus::from_rng(&mut ChaCha8Rng::seed_from_u64(
             seed ^ 0xADC0_0000_0000_0000,
         ));
+        let draws = match config.oversampling {
+            Oversampling::Distribution => Some([
+                ChannelDraw::new(config.length_noise_m, config.length_quantum_m),
+                ChannelDraw::new(config.pressure_noise_pa, config.pressure_quantum_pa),
+            ]),
+            Oversampling::Conversions => None,
+        };
+        let pressure_draws = Xoshiro256PlusPlus::from_rng(&mut ChaCha8Rng::seed_from_u64(
+            seed ^ 0xADC1_0000_0000_0000,
+        ));
         Self {
             config: config.clone(),
             rng,
             conversions,
+            draws,
+            pressure_draws,
         }
     }
 
@@ -215,6 +244,26 @@ impl Transducers {
                     ),
                 };
                 (x1, p1)
+            } else if let Some([length, pressure]) = &self.draws {
+                let x_mean = length.mean(&mut self.conversions, x, n);
+                let fast = &mut self.pressure_draws;
+                let p_mean = match front_end.as_deref_mut() {
+                    Some(f) if pressure.takes_sums() => {
+                        let added = f.burst_sum(i, n);
+                        pressure.mean_of_sum(fast, p, added, n)
+                    }
+                    // Conversions that differ and a quantum the noise does
+                    // not dither: only conversion by conversion is exact.
+                    Some(f) => mean_of_conversions(
+                        fast,
+                        f.burst(i, n).iter().copied(),
+                        p,
+                        c.pressure_noise_pa,
+                        c.pressure_quantum_pa,
+                    ),
+                    None => pressure.mean(fast, p, n),
+                };
+                (x_mean, p_mean)
             } else {
                 let fast = &mut self.conversions;
                 let x_mean = mean_of_conversions(
@@ -336,6 +385,7 @@ mod tests {
             length_noise_m: 2.0e-5,
             pressure_quantum_pa: 250.0,
             pressure_noise_pa: 300.0,
+            oversampling: Oversampling::Distribution,
         }
     }
 
@@ -407,7 +457,15 @@ mod tests {
 
     #[test]
     fn the_mean_of_n_conversions_has_about_one_over_root_n_of_one_conversions_noise() {
-        let c = rig_sensors();
+        for oversampling in [Oversampling::Distribution, Oversampling::Conversions] {
+            one_over_root_n(Sensors {
+                oversampling,
+                ..rig_sensors()
+            });
+        }
+    }
+
+    fn one_over_root_n(c: Sensors) {
         let reads = 4_000;
         let spread = |n: u16| {
             let mut t = Transducers::new(&c, 11);
@@ -515,5 +573,195 @@ mod tests {
         };
         assert_eq!(run(5), run(5));
         assert_ne!(run(5), run(6));
+    }
+
+    /// A channel of quantum 1 and noise `r` on both transducers, read `n`
+    /// conversions at a time: the length at `j + f_x`, the pressure at `j + f_p`.
+    fn lattice_reads(
+        oversampling: Oversampling,
+        r: f64,
+        [f_x, f_p]: [f64; 2],
+        n: u16,
+        reads: usize,
+        seed: u64,
+    ) -> [Vec<f64>; 2] {
+        let c = Sensors {
+            length_quantum_m: 1.0,
+            length_noise_m: r,
+            pressure_quantum_pa: 1.0,
+            pressure_noise_pa: r,
+            oversampling,
+        };
+        let mut t = Transducers::new(&c, seed);
+        let mut out = [Vec::with_capacity(reads), Vec::with_capacity(reads)];
+        for _ in 0..reads {
+            let v = t.read_oversampled([7.0 + f_x; 3], [0.0; 3], [-3.0 + f_p; 3], [n; 3]);
+            out[0].push(v[0].contraction_m - 7.0);
+            out[1].push(v[0].pressure_pa_gauge + 3.0);
+        }
+        out
+    }
+
+    /// Mean, variance, and the variance's standard error (from the fourth moment).
+    fn moments(v: &[f64]) -> (f64, f64, f64) {
+        let n = v.len() as f64;
+        let mean = v.iter().sum::<f64>() / n;
+        let m2 = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
+        let m4 = v.iter().map(|x| (x - mean).powi(4)).sum::<f64>() / n;
+        (mean, m2, ((m4 - m2 * m2).max(0.0) / n).sqrt())
+    }
+
+    #[test]
+    fn drawn_means_match_the_conversions_and_the_level_sums_in_mean_and_variance() {
+        // 4.5 standard errors for each comparison: with some 400 of them, a
+        // chance of about 3·10⁻³ that a correct draw fails one (the seeds are fixed).
+        const K: f64 = 4.5;
+        let reads = 12_000;
+        let mut seed = 100;
+        for r in [0.05, 0.2, 1.0 / 3.0, 0.6, 0.85, 1.2, 5.0] {
+            for offsets in [[0.0, 0.45], [0.3, -0.2]] {
+                for n in [1u16, 4, 64] {
+                    seed += 1;
+                    let fast =
+                        lattice_reads(Oversampling::Distribution, r, offsets, n, reads, seed);
+                    let slow =
+                        lattice_reads(Oversampling::Conversions, r, offsets, n, reads, seed + 7);
+                    for ch in 0..2 {
+                        let f = offsets[ch];
+                        let (b, v) = crate::oversampling::tests::level_sums(r, f);
+                        let (mean, var) = (f + b, v / f64::from(n));
+                        let (mf, vf, sf) = moments(&fast[ch]);
+                        let (ms, vs, ss) = moments(&slow[ch]);
+                        let case = format!("r {r:.3} f {f} N {n} channel {ch}");
+                        let se = (var / reads as f64).sqrt();
+                        // Where conversions rarely leave a level, the sample
+                        // fourth moment says little: the variance of a rare
+                        // count's estimate, about var/reads/N², is the floor.
+                        let floor = se / f64::from(n);
+                        let (sf, ss) = (sf.max(floor), ss.max(floor));
+                        assert!(
+                            (mf - mean).abs() <= K * se + 1e-12,
+                            "{case}: mean {mf} vs {mean}"
+                        );
+                        assert!(
+                            (ms - mean).abs() <= K * se + 1e-12,
+                            "{case}: ref mean {ms} vs {mean}"
+                        );
+                        assert!(
+                            (mf - ms).abs() <= K * se * 2f64.sqrt() + 1e-12,
+                            "{case}: mean {mf} vs reference {ms}"
+                        );
+                        assert!(
+                            (vf - var).abs() <= K * sf + 1e-12,
+                            "{case}: var {vf} vs {var}"
+                        );
+                        assert!(
+                            (vs - var).abs() <= K * ss + 1e-12,
+                            "{case}: ref var {vs} vs {var}"
+                        );
+                        assert!(
+                            (vf - vs).abs() <= K * (sf * sf + ss * ss).sqrt() + 1e-12,
+                            "{case}: var {vf} vs reference {vs}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    /// The two-sample χ² statistic over the lattice of reading values (bins
+    /// merged up to 20 readings of both samples), and its 0.1 % critical
+    /// value (Wilson–Hilferty).
+    fn chi_square(a: &[f64], b: &[f64]) -> (f64, f64) {
+        use std::collections::BTreeMap;
+        let mut bins: BTreeMap<i64, (f64, f64)> = BTreeMap::new();
+        // Readings lie on a lattice of 1/N; keyed by N·value, rounded.
+        for (v, which) in a.iter().map(|v| (v, 0)).chain(b.iter().map(|v| (v, 1))) {
+            let e = bins.entry((v * 256.0).round() as i64).or_default();
+            if which == 0 {
+                e.0 += 1.0;
+            } else {
+                e.1 += 1.0;
+            }
+        }
+        let mut merged = Vec::new();
+        let (mut x, mut y) = (0.0, 0.0);
+        for (p, q) in bins.values() {
+            x += p;
+            y += q;
+            if x + y >= 20.0 {
+                merged.push((x, y));
+                (x, y) = (0.0, 0.0);
+            }
+        }
+        if let Some(last) = merged.last_mut() {
+            last.0 += x;
+            last.1 += y;
+        }
+        let (na, nb) = (a.len() as f64, b.len() as f64);
+        let stat: f64 = merged
+            .iter()
+            .map(|(p, q)| {
+                let (ka, kb) = ((nb / na).sqrt(), (na / nb).sqrt());
+                (ka * p - kb * q).powi(2) / (p + q)
+            })
+            .sum();
+        let df = (merged.len().max(2) - 1) as f64;
+        let h = 2.0 / (9.0 * df);
+        (stat, df * (1.0 - h + 3.09 * h.sqrt()).powi(3))
+    }
+
+    #[test]
+    fn drawn_means_have_the_conversions_distribution_on_the_lattice() {
+        let reads = 40_000;
+        for (r, f, n) in [
+            (0.2, [0.45, 0.45], 4u16),
+            (1.0 / 3.0, [0.3, 0.1], 64),
+            (0.6, [0.5, 0.25], 4),
+            (0.85, [0.5, 0.0], 4),
+            (1.2, [0.1, 0.4], 64),
+        ] {
+            let fast = lattice_reads(Oversampling::Distribution, r, f, n, reads, 3);
+            let slow = lattice_reads(Oversampling::Conversions, r, f, n, reads, 4);
+            for ch in 0..2 {
+                let (stat, critical) = chi_square(&fast[ch], &slow[ch]);
+                assert!(
+                    stat < critical,
+                    "r {r} f {f:?} N {n} ch {ch}: χ² {stat} ≥ {critical}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn the_lattice_test_tells_a_normal_draw_from_the_levels_below_the_switch_over() {
+        // The normal path at σ = 0.2 q, two levels carrying the conversions:
+        // its mean and variance are exact, its shape is not, and the test sees it.
+        let (r, f, n, reads) = (0.2, 0.45, 4u16, 40_000);
+        let normal = crate::oversampling::ChannelDraw::forced_normal(r, 1.0);
+        let mut rng = Xoshiro256PlusPlus([9, 8, 7, 6]);
+        let drawn: Vec<f64> = (0..reads).map(|_| normal.mean(&mut rng, f, n)).collect();
+        let slow = lattice_reads(Oversampling::Conversions, r, [f, f], n, reads, 4);
+        let (stat, critical) = chi_square(&drawn, &slow[0]);
+        assert!(stat > 10.0 * critical, "χ² {stat} against {critical}");
+    }
+
+    #[test]
+    fn one_conversion_reads_the_same_either_way() {
+        let fast = Sensors {
+            oversampling: Oversampling::Distribution,
+            ..rig_sensors()
+        };
+        let slow = Sensors {
+            oversampling: Oversampling::Conversions,
+            ..rig_sensors()
+        };
+        let (mut a, mut b) = (Transducers::new(&fast, 12), Transducers::new(&slow, 12));
+        for _ in 0..300 {
+            assert_eq!(
+                a.read_oversampled(X, [0.0; 3], P, [1; 3]),
+                b.read_oversampled(X, [0.0; 3], P, [1; 3])
+            );
+        }
     }
 }

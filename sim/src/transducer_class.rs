@@ -116,6 +116,8 @@ pub struct PressureFrontEnd {
     edges: [[Option<Edge>; 2]; 3],
     /// The last burst's values (grown once, then reused).
     values: Vec<f64>,
+    /// The law of a burst's noise sum, for the last burst length drawn.
+    law: Option<BurstLaw>,
 }
 
 impl PressureFrontEnd {
@@ -156,6 +158,7 @@ impl PressureFrontEnd {
             pickup_step: (-c.conversion_interval_s / c.pickup_decay_s).exp(),
             edges: [[None; 2]; 3],
             values: Vec::new(),
+            law: None,
         }
     }
 
@@ -278,6 +281,118 @@ impl PressureFrontEnd {
             }
         }
         self.noise[i] = Some((e, t_end_s));
+    }
+}
+
+/// What the conditional draw of a burst's noise sum needs, for one burst length.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct BurstLaw {
+    n: u16,
+    /// Σ φᵏ over the burst: the first conversion's weight in the sum.
+    first_weight: f64,
+    /// φⁿ⁻¹: its weight in the last conversion.
+    first_to_last: f64,
+    /// Given the first conversion's noise: the sum's standard deviation,
+    /// and the last conversion's regression on the sum's normalised
+    /// deviate and its remaining standard deviation.
+    sum_sd: f64,
+    last_on_sum: f64,
+    last_rest_sd: f64,
+}
+
+impl BurstLaw {
+    /// The law of `n` conversions Δ apart of an AR(1) of coefficient `phi`
+    /// and innovation σ `innovation`.
+    fn new(n: u16, phi: f64, innovation: f64) -> Self {
+        // e_k = φᵏ e₀ + σᵢ Σ_{j=1..k} φ^{k−j} ξ_j: innovation j weighs
+        // c_j = Σ_{k=j..n−1} φ^{k−j} in the sum and φ^{n−1−j} in e_{n−1}.
+        let (mut var_sum, mut cov, mut var_last) = (0.0, 0.0, 0.0);
+        let (mut first_weight, mut power) = (0.0, 1.0);
+        // m = n − j from 1 to n − 1: c = Σ_{i<m} φⁱ, the weight in e_{n−1} φ^{m−1}.
+        let mut c = 0.0;
+        let mut last_weight = 1.0;
+        for _ in 1..n {
+            c += power;
+            var_sum += c * c;
+            cov += c * last_weight;
+            var_last += last_weight * last_weight;
+            first_weight += power;
+            power *= phi;
+            last_weight *= phi;
+        }
+        first_weight += power; // the n-th term φⁿ⁻¹
+        let s2 = innovation * innovation;
+        let (var_sum, cov, var_last) = (s2 * var_sum, s2 * cov, s2 * var_last);
+        let sum_sd = var_sum.max(0.0).sqrt();
+        let last_on_sum = if sum_sd > 0.0 { cov / sum_sd } else { 0.0 };
+        Self {
+            n,
+            first_weight,
+            first_to_last: power,
+            sum_sd,
+            last_on_sum,
+            last_rest_sd: (var_last - last_on_sum * last_on_sum).max(0.0).sqrt(),
+        }
+    }
+}
+
+impl PressureFrontEnd {
+    /// The sum of what [`burst`](Self::burst) adds to `n` conversions of
+    /// muscle `i`, drawn as one: the first conversion's noise as `burst`
+    /// draws it, then the sum of the band-limited noise and its value at
+    /// the last conversion jointly from their normal law given the first
+    /// (so the next burst starts from a last value consistent with this
+    /// sum), plus the pick-up's spikes summed in closed form. The
+    /// innovations are exactly normal here (`burst`'s are Irwin–Hall sums
+    /// of four uniforms, normal in their first two moments).
+    pub fn burst_sum(&mut self, i: usize, t_end_s: f64, n: u16) -> f64 {
+        let i = i.min(2);
+        let n = n.max(1);
+        let t0_s = t_end_s - f64::from(n - 1) * self.interval_s;
+        let first = match self.noise[i] {
+            None => self.sigma_pa * self.normal(),
+            Some((e, at_s)) => {
+                let gap_s = (t0_s - at_s).max(0.0);
+                let phi = (-gap_s / self.tau_s).exp();
+                phi * e + self.sigma_pa * (1.0 - phi * phi).max(0.0).sqrt() * self.normal()
+            }
+        };
+        let law = match self.law {
+            Some(law) if law.n == n => law,
+            _ => {
+                let law = BurstLaw::new(n, self.phi, self.innovation_pa);
+                self.law = Some(law);
+                law
+            }
+        };
+        let (mut sum, mut last) = (law.first_weight * first, law.first_to_last * first);
+        if n > 1 {
+            let (a, b) = (self.normal(), self.normal());
+            sum += law.sum_sd * a;
+            last += law.last_on_sum * a + law.last_rest_sd * b;
+        }
+        for edge in self.edges[i].iter().flatten() {
+            let age_at_end_s = t_end_s - edge.t_s;
+            if age_at_end_s < 0.0 || age_at_end_s > PICKUP_SPAN * self.pickup_decay_s {
+                continue;
+            }
+            // From the first conversion at or after the edge, as `burst` adds it.
+            let k = ((edge.t_s - t0_s) / self.interval_s).ceil().max(0.0);
+            let age_s = t0_s + k * self.interval_s - edge.t_s;
+            let peak = edge.sign * self.pickup_pa * (-age_s / self.pickup_decay_s).exp();
+            let count = f64::from(n) - k;
+            if count <= 0.0 {
+                continue;
+            }
+            let step = self.pickup_step;
+            sum += if step < 1.0 {
+                peak * (1.0 - step.powi(count as i32)) / (1.0 - step)
+            } else {
+                peak * count
+            };
+        }
+        self.noise[i] = Some((last, t_end_s));
+        sum
     }
 }
 
@@ -505,6 +620,111 @@ mod tests {
             "{measured} vs {expected}"
         );
         assert!(expected * 64.0 < 2.0);
+    }
+
+    #[test]
+    fn a_drawn_burst_sum_adds_the_pickup_as_the_conversions_do() {
+        let c = PressureTransducer {
+            noise_pa: 0.0,
+            ..spau()
+        };
+        let (mut a, mut b) = (front_end(&c, 5), front_end(&c, 5));
+        for (edge_s, on, t_end) in [
+            (0.001901, true, 0.002),
+            (0.002874, false, 0.003),
+            (0.0039999, true, 0.004),
+            (0.0041, false, 0.005),
+            (0.0049, true, 0.0049),
+        ] {
+            for f in [&mut a, &mut b] {
+                f.edge(2, usize::from(on), on, edge_s);
+            }
+            for n in [1u16, 4, 64] {
+                let mut summed = 0.0;
+                a.burst(2, t_end, n, |v| summed += v);
+                let drawn = b.burst_sum(2, t_end, n);
+                assert!(
+                    (drawn - summed).abs() < 1e-9,
+                    "{t_end} {n}: {drawn} vs {summed}"
+                );
+            }
+        }
+    }
+
+    /// Means of `n`-conversion bursts of muscle 0 every `period_s`, drawn as
+    /// sums or conversion by conversion.
+    fn burst_means(
+        c: &PressureTransducer,
+        n: u16,
+        period_s: f64,
+        reads: u32,
+        drawn: bool,
+    ) -> Vec<f64> {
+        let mut f = front_end(c, 31);
+        (1..=reads)
+            .map(|r| {
+                let t = period_s * f64::from(r);
+                let sum = if drawn {
+                    f.burst_sum(0, t, n)
+                } else {
+                    let mut sum = 0.0;
+                    f.burst(0, t, n, |v| sum += v);
+                    sum
+                };
+                sum / f64::from(n)
+            })
+            .collect()
+    }
+
+    /// Variance and lag-1 covariance of a series.
+    fn variance_and_lag1(v: &[f64]) -> (f64, f64) {
+        let n = v.len() as f64;
+        let m = v.iter().sum::<f64>() / n;
+        let var = v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / n;
+        let lag = v.windows(2).map(|w| (w[0] - m) * (w[1] - m)).sum::<f64>() / (n - 1.0);
+        (var, lag)
+    }
+
+    #[test]
+    fn drawn_burst_sums_keep_the_noise_variance_and_the_correlation_from_burst_to_burst() {
+        let c = PressureTransducer {
+            pickup_pa: 0.0,
+            ..spau()
+        };
+        let tau = 1.0 / (std::f64::consts::TAU * c.bandwidth_hz);
+        let phi = (-c.conversion_interval_s / tau).exp();
+        let reads = 200_000;
+        for (n, period_s) in [(64u16, 0.001), (4, 0.001), (64, 0.0003)] {
+            // Readings 1 ms apart, as the nodes take them: each burst's noise
+            // starts from where the last one left it, so consecutive means
+            // correlate by some exp(−1 ms/τ) ≈ 0.48.
+            let drawn = variance_and_lag1(&burst_means(&c, n, period_s, reads, true));
+            let reference = variance_and_lag1(&burst_means(&c, n, period_s, reads, false));
+            let s2 = c.noise_pa.powi(2);
+            let var = s2 * mean_variance_factor(phi, u32::from(n));
+            let times = |end: f64| {
+                (0..n).map(move |k| end - f64::from(n - 1 - k) * c.conversion_interval_s)
+            };
+            let lag: f64 = times(0.0)
+                .flat_map(|a| times(period_s).map(move |b| (-(b - a).abs() / tau).exp()))
+                .sum::<f64>()
+                * s2
+                / f64::from(n).powi(2);
+            // Correlated reads: the estimates' errors are a few times the
+            // independent ones, about ±0.8 % at 1σ for 200 000 reads; 4 % allowed.
+            for (what, got) in [("drawn", drawn), ("per conversion", reference)] {
+                assert!(
+                    (got.0 / var - 1.0).abs() < 0.04,
+                    "N {n}: {what} var {} vs {var}",
+                    got.0
+                );
+                assert!(
+                    (got.1 / lag - 1.0).abs() < 0.04,
+                    "N {n}: {what} lag {} vs {lag}",
+                    got.1
+                );
+            }
+        }
     }
 
     #[test]

@@ -35,6 +35,7 @@ fn ideal_file() -> PlantFile {
         length_noise_m: 0.0,
         pressure_quantum_pa: 0.0,
         pressure_noise_pa: 0.0,
+        oversampling: Default::default(),
     };
     f.truth.friction.coulomb_n = 0.0;
     f.truth.friction.coulomb_per_pa = 0.0;

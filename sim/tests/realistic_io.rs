@@ -70,8 +70,10 @@ fn run_fingerprint(file: &PlantFile) -> u64 {
 
 #[test]
 fn the_default_plant_runs_to_the_bit_as_before_the_realistic_parts_existed() {
-    // Taken from the code before the realistic valves and transducers.
+    // Taken from the code before the realistic valves and transducers,
+    // whose oversampled readings drew every conversion: the reference path.
     let mut file = PlantFile::ideal_plant().unwrap();
+    file.truth.sensors.oversampling = pamrig_sim::params::Oversampling::Conversions;
     assert_eq!(run_fingerprint(&file), 0x8f13_3e7c_612e_8c82);
     file.truth.integration.valve_mode = pamrig_sim::params::ValveMode::Averaged;
     assert_eq!(run_fingerprint(&file), 0x7beb_76f6_6d46_b35d);
@@ -294,8 +296,18 @@ fn each_effect_draws_from_its_own_stream_and_leaves_the_others_alone() {
     for (a, b) in base.iter().zip(&got) {
         for i in 0..3 {
             assert_eq!(a[i].contraction_m, b[i].contraction_m);
-            assert_ne!(a[i].pressure_pa_gauge, b[i].pressure_pa_gauge);
         }
+    }
+    // The pressures read otherwise (a unit whose errors nearly cancel at
+    // this pressure may read the same value now and then: the mean of 64
+    // conversions lies on a lattice of q/64, some ten steps wide here).
+    for i in 0..3 {
+        let same = base
+            .iter()
+            .zip(&got)
+            .filter(|(a, b)| a[i].pressure_pa_gauge == b[i].pressure_pa_gauge)
+            .count();
+        assert!(same <= 10, "muscle {i}: {same} of 50 readings unchanged");
     }
     // The same seed gives the same realistic run; another seed another one.
     let file = realistic();
