@@ -185,9 +185,9 @@ impl ChannelDraw {
     }
 
     /// The mean of `n` conversions of `value` plus additions that sum to
-    /// `added_sum`, each conversion with its own noise (for a channel that
-    /// [`takes_sums`](Self::takes_sums); otherwise as if each addition
-    /// were the additions' mean).
+    /// `added_sum`, each conversion with its own noise, for a channel that
+    /// [`takes_sums`](Self::takes_sums) (another channel's mean comes from
+    /// the normal path too, an approximation there).
     pub fn mean_of_sum<R: Rng + ?Sized>(
         &self,
         rng: &mut R,

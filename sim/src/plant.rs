@@ -1045,7 +1045,9 @@ impl Plant {
 
     /// What the six transducers read now, muscle `i`'s as the mean of
     /// `conversions[i]` conversions (an oversampling ADC; each conversion
-    /// draws its own noise and is quantised after it).
+    /// has its own noise and is quantised after it, and the mean is drawn
+    /// as `[truth.sensors] oversampling` says: from its distribution by
+    /// default, conversion by conversion with `"conversions"`).
     pub fn read_sensors_oversampled(&mut self, conversions: [u16; 3]) -> [Reading; 3] {
         let t = self.time_s();
         let x = self.kinematics.contractions(&self.state.theta_rad);
