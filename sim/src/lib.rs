@@ -21,6 +21,7 @@ pub mod lugre;
 pub mod mech_params;
 pub mod muscle;
 pub mod node_storage;
+pub mod oversampling;
 pub mod params;
 pub mod plant;
 pub mod rig;
