@@ -255,6 +255,17 @@ impl FaultSchedule {
         }
     }
 
+    /// The first scheduled supply step after `t_s`, s (`None`: none is left).
+    pub fn next_supply_step_s(&self, t_s: f64) -> Option<f64> {
+        self.specs
+            .iter()
+            .filter_map(|spec| match *spec {
+                FaultSpec::SupplyStep { at_s, .. } if at_s > t_s => Some(at_s),
+                _ => None,
+            })
+            .reduce(f64::min)
+    }
+
     /// Plant faults in force at `t_s`, given the plant's own supply pressure.
     pub fn plant(&self, t_s: f64, base_supply_pa_gauge: f64) -> PlantFaults {
         let mut supply = base_supply_pa_gauge;

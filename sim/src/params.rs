@@ -273,7 +273,7 @@ pub enum ValveMode {
     Averaged,
 }
 
-/// The fixed-step integration method of the truth plant.
+/// The integration method of the truth plant.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Method {
@@ -284,6 +284,13 @@ pub enum Method {
     /// as its Jacobian: two state derivatives a step, and stable where the
     /// friction is stiff.
     Ros2,
+    /// ROS2 with error control: between two input changes (node ticks,
+    /// valve edges, disturbance windows, frame arrivals) it takes steps of
+    /// whole multiples of `step_s`, as long as the embedded first-order
+    /// solution's error allows, up to `max_step_s`. Where an input changes
+    /// inside a step (a poppet in travel) it takes `step_s` as `"ros2"` does.
+    #[serde(rename = "ros2_adaptive")]
+    Ros2Adaptive,
 }
 
 /// Integrator settings.
@@ -297,6 +304,30 @@ pub struct Integration {
     pub method: Method,
     /// Valve simulation.
     pub valve_mode: ValveMode,
+    /// With `"ros2_adaptive"`: the relative error a step may make, against
+    /// each state's magnitude or its reference scale, whichever is larger
+    /// (default 1e-3).
+    #[serde(default = "default_tolerance")]
+    pub tolerance: f64,
+    /// With `"ros2_adaptive"`: the longest step, s, rounded down to whole
+    /// `step_s` (default 2 ms).
+    #[serde(default = "default_max_step_s")]
+    pub max_step_s: f64,
+}
+
+fn default_tolerance() -> f64 {
+    1e-3
+}
+
+fn default_max_step_s() -> f64 {
+    2e-3
+}
+
+impl Integration {
+    /// The longest adaptive step in whole fixed steps (at least one).
+    pub fn max_steps(&self) -> u64 {
+        ((self.max_step_s / self.step_s + 1e-9).floor() as u64).max(1)
+    }
 }
 
 impl TruthPlant {
@@ -496,12 +527,20 @@ impl Checker<'_> {
             );
         }
         self.positive("truth.integration.step_s", t.integration.step_s, 1e-3);
+        self.positive("truth.integration.tolerance", t.integration.tolerance, 0.1);
+        self.range(
+            "truth.integration.max_step_s",
+            t.integration.max_step_s,
+            t.integration.step_s,
+            0.1,
+            false,
+        );
         t.mech_sections().check(self);
         if t.integration.method == Method::Rk4 && (t.lugre.is_some() || t.tubing.is_some()) {
             self.fail(
                 "truth.integration.method",
                 "rk4",
-                "the LuGre bristles and the tubes are stiff: [truth.lugre] and [truth.tubing] need \"ros2\"",
+                "the LuGre bristles and the tubes are stiff: [truth.lugre] and [truth.tubing] need \"ros2\" or \"ros2_adaptive\"",
             );
         }
         self.io_effects(t);

@@ -44,7 +44,7 @@
 
 use nalgebra::{Matrix2, Matrix3, Matrix3x2, SMatrix, SVector, Vector2, Vector3};
 
-use crate::disturbance::{DisturbanceTorque, HeldSequence};
+use crate::disturbance::{DisturbanceTorque, HOLD_S, HeldSequence};
 use crate::dynamics::RigidBody;
 use crate::faults::FaultSchedule;
 use crate::force_table::ForceTable;
@@ -63,6 +63,18 @@ use crate::valve::{Iso6358, SwitchingValve};
 const STOP_STIFFNESS_N_M_RAD: f64 = 2000.0;
 /// Damping of the joint's mechanical stop, N·m·s/rad.
 const STOP_DAMPING_N_M_S_RAD: f64 = 20.0;
+
+/// The adaptive step's reference scale of each state (its error is
+/// measured against the state's magnitude, or this where the state is
+/// smaller): θ 0.01 rad, θ̇ 0.1 rad/s, pressures 100 kPa, chamber air 1 g,
+/// bristles 0.1 mm and 0.1 mrad (about their presliding range), tube air
+/// 10 mg, the receiver 100 kPa. What leaves a tube over the step (an
+/// accumulator that starts at zero) ends in its chamber one line delay
+/// later: its error counts against the chamber air's scale.
+const ERROR_SCALE: [f64; 22] = [
+    1e-2, 1e-2, 1e-1, 1e-1, 1e5, 1e5, 1e5, 1e-3, 1e-3, 1e-3, 1e-4, 1e-4, 1e-4, 1e-4, 1e-4, 1e-5,
+    1e-5, 1e-5, 1e-3, 1e-3, 1e-3, 1e5,
+];
 
 /// What drives one muscle's two valves.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -306,7 +318,17 @@ pub struct Plant {
     faults: FaultSchedule,
     step_s: f64,
     method: Method,
+    /// Fixed steps of `step_s` since the start (the plant's clock).
     steps: u64,
+    /// Integration steps taken (a `"ros2_adaptive"` step spans several fixed ones).
+    substeps: u64,
+    /// Adaptive steps rejected by the error control and retried shorter.
+    rejected: u64,
+    /// `"ros2_adaptive"`: relative tolerance, the longest step in fixed
+    /// steps, and the length the controller proposes for the next step.
+    tolerance: f64,
+    max_steps: u64,
+    next_steps: u64,
     state: State,
     locked: bool,
     /// R·T of the air, J/kg.
@@ -404,6 +426,11 @@ impl Plant {
             step_s: t.integration.step_s,
             method: t.integration.method,
             steps: 0,
+            substeps: 0,
+            rejected: 0,
+            tolerance: t.integration.tolerance,
+            max_steps: t.integration.max_steps(),
+            next_steps: 1,
             state,
             locked: false,
             rt,
@@ -415,6 +442,23 @@ impl Plant {
     /// Simulated time, s.
     pub fn time_s(&self) -> f64 {
         self.steps as f64 * self.step_s
+    }
+
+    /// Simulated time after `n` more fixed steps, s (the same rounding as
+    /// [`Plant::time_s`] will give there).
+    pub fn time_after_s(&self, n: u64) -> f64 {
+        self.steps.saturating_add(n) as f64 * self.step_s
+    }
+
+    /// Integration steps taken so far (with `"ros2"` and `"rk4"` one per
+    /// fixed step; with `"ros2_adaptive"` each spans one or more).
+    pub fn integration_steps(&self) -> u64 {
+        self.substeps
+    }
+
+    /// Adaptive steps the error control rejected and retried shorter.
+    pub fn rejected_steps(&self) -> u64 {
+        self.rejected
     }
 
     /// Integration step, s.
@@ -944,17 +988,22 @@ impl Plant {
                 let k4 = f(&(y + k3 * h));
                 y + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0)
             }
-            Method::Ros2 => self.ros2(&y, &u, h),
+            Method::Ros2 | Method::Ros2Adaptive => {
+                let (k1, k2) = self.ros2_stages(&y, &u, h);
+                y + (k1 * 3.0 + k2) * (0.5 * h)
+            }
         };
         self.state = State::from_vector(&next);
         self.steps += 1;
-        self.after_step(h);
+        self.substeps += 1;
+        self.after_step(h, 1);
     }
 
-    /// Updates what lives outside the integrator from the step's end state:
-    /// the hysteresis anchors, and the lines' delay (the step's mean outflow
-    /// enters it; the accumulator restarts).
-    fn after_step(&mut self, h: f64) {
+    /// Updates what lives outside the integrator from the step's end state,
+    /// for a step of `h` spanning `k` fixed steps: the hysteresis anchors,
+    /// and the lines' delay (the step's mean outflow enters it for each of
+    /// the `k` fixed steps; the accumulator restarts).
+    fn after_step(&mut self, h: f64, k: usize) {
         if let Some(hyst) = &mut self.fx.hysteresis {
             for i in 0..3 {
                 hyst.update(i, self.state.pressure_pa[i] - self.air.atmosphere_pa);
@@ -962,9 +1011,181 @@ impl Plant {
         }
         if let Some(tubes) = &mut self.fx.tubes {
             for (i, tube) in tubes.iter_mut().enumerate() {
-                tube.departed(self.state.tube_outflow_kg[i] / h);
+                if k == 1 {
+                    tube.departed(self.state.tube_outflow_kg[i] / h);
+                } else {
+                    tube.departed_over(self.state.tube_outflow_kg[i] / h, k);
+                }
             }
             self.state.tube_outflow_kg = Vector3::zeros();
+        }
+    }
+
+    /// Advances `n` fixed steps. With `"ros2"` and `"rk4"` that is `n`
+    /// calls of [`Plant::step`]; with `"ros2_adaptive"` the error control
+    /// takes as few steps as its tolerance allows, each a whole number of
+    /// fixed steps and none across a change of the plant's inputs.
+    pub fn advance_steps(&mut self, n: u64) {
+        if self.method != Method::Ros2Adaptive {
+            for _ in 0..n {
+                self.step();
+            }
+            return;
+        }
+        let mut left = n;
+        while left > 0 {
+            left -= self.adaptive_step(left).clamp(1, left);
+        }
+    }
+
+    /// The smallest `j` in `1..=cap` whose time `time_after_s(j)` has
+    /// `reached`, or `cap` (`reached` must hold from some time on;
+    /// `estimate_s` is where to start looking).
+    fn steps_until(&self, estimate_s: f64, reached: impl Fn(f64) -> bool, cap: u64) -> u64 {
+        let guess = ((estimate_s - self.time_s()) / self.step_s).ceil();
+        // NaN and negative guesses give 0, huge ones saturate.
+        let mut j = (guess as u64).clamp(1, cap.max(1));
+        while j > 1 && reached(self.time_after_s(j - 1)) {
+            j -= 1;
+        }
+        while j < cap && !reached(self.time_after_s(j)) {
+            j += 1;
+        }
+        j
+    }
+
+    /// How many fixed steps (1..=cap) the inputs of the coming step hold
+    /// for, once [`Plant::openings`] has brought the valves to now: the
+    /// valves' next switching or poppet force change, the disturbance's
+    /// next window, the next supply fault, and with tubing the shortest
+    /// line delay (what arrives over the step must have left already).
+    /// Where an input changes within every fixed step (a poppet in travel,
+    /// the plant's own PWM carrier) it is one.
+    fn steps_inputs_hold(&self, cap: u64) -> u64 {
+        let t = self.time_s();
+        let mut cap = cap.max(1);
+        if self.mode == ValveMode::Pwm {
+            if self
+                .commands
+                .iter()
+                .any(|c| matches!(c, ValveCommand::Duty(_)))
+            {
+                return 1;
+            }
+            if let Some(v) = self.io.valves() {
+                for valve in v.valves().iter().flatten() {
+                    if let Some(at) = valve.still_until_s() {
+                        if at <= t {
+                            return 1;
+                        }
+                        // Every fixed step of the span ends by `at`.
+                        let after = self.steps_until(at, |tj| tj > at, cap.saturating_add(1));
+                        cap = cap.min(after.saturating_sub(1).max(1));
+                    }
+                }
+            } else {
+                for valve in self.valves.iter().flatten() {
+                    if let Some(at) = valve.switch_at_s() {
+                        cap = cap.min(self.steps_until(at, |tj| tj >= at, cap));
+                    }
+                }
+            }
+        }
+        if let Some(tubes) = &self.fx.tubes {
+            for tube in tubes {
+                cap = cap.min(tube.delay_steps() as u64);
+            }
+        }
+        let window = (t / HOLD_S).floor();
+        cap = cap.min(self.steps_until(
+            (window + 1.0) * HOLD_S,
+            |tj| (tj / HOLD_S).floor() != window,
+            cap,
+        ));
+        if let Some(at) = self.faults.next_supply_step_s(t) {
+            cap = cap.min(self.steps_until(at, |tj| tj >= at, cap));
+        }
+        cap.max(1)
+    }
+
+    /// One error-controlled step of at most `left` fixed steps; returns how
+    /// many it took. The embedded solution is ROS2's first stage, the
+    /// linearly implicit Euler step `y + h k1`; their difference
+    /// `h (k1 + k2) / 2` estimates the first-order solution's local error,
+    /// which the step keeps within the tolerance (the second-order result
+    /// is kept, as usual). A step over the error is retried shorter, down to
+    /// one fixed step, which is taken whatever its error (as `"ros2"` would).
+    fn adaptive_step(&mut self, left: u64) -> u64 {
+        let t = self.time_s();
+        let (fill, exhaust) = self.openings(t);
+        let supply_pa = self.supply_pa(t);
+        let disturbance_n_m = self.disturbance.at(t);
+        let cap = self.steps_inputs_hold(left.min(self.max_steps));
+        let proposed = self.next_steps.clamp(1, self.max_steps);
+        let capped = cap < proposed;
+        let mut k = proposed.min(cap);
+        let y = self.state.to_vector();
+        loop {
+            let u = StepInputs {
+                fill,
+                exhaust,
+                supply_pa,
+                disturbance_n_m,
+                arriving_kg_s: self.arriving_mean_kg_s(k as usize),
+            };
+            let h = k as f64 * self.step_s;
+            let (k1, k2) = self.ros2_stages(&y, &u, h);
+            let next = y + (k1 * 3.0 + k2) * (0.5 * h);
+            let err = self.error_norm(&y, &next, &((k1 + k2) * (0.5 * h)));
+            // Hairer's controller for an error of order 2 in h: ratio
+            // 0.9 err^(-1/2), between 0.2 and 5.
+            let ratio = if err > 0.0 {
+                (0.9 / err.sqrt()).clamp(0.2, 5.0)
+            } else {
+                5.0
+            };
+            if err <= 1.0 || k == 1 {
+                self.state = State::from_vector(&next);
+                self.steps += k;
+                self.substeps += 1;
+                self.after_step(h, k as usize);
+                let grown = ((k as f64 * ratio) as u64).clamp(1, self.max_steps);
+                self.next_steps = if capped {
+                    // The inputs, not the error, cut this step short: keep
+                    // the proposal unless the error says it is too long.
+                    let scaled = ((proposed as f64 * ratio) as u64).max(1);
+                    proposed.min(scaled.max(grown))
+                } else {
+                    grown
+                };
+                return k;
+            }
+            self.rejected += 1;
+            k = ((k as f64 * ratio) as u64).clamp(1, k - 1);
+        }
+    }
+
+    /// The error estimate's largest component against the tolerance:
+    /// `|e_i| / (tol · max(|y_i|, |y⁺_i|, s_i))`, with `s_i` each state's
+    /// reference scale ([`ERROR_SCALE`]). NaN counts as too large.
+    fn error_norm(&self, y: &Vector22, next: &Vector22, err: &Vector22) -> f64 {
+        let mut worst = 0.0_f64;
+        for i in 0..22 {
+            let scale = y[i].abs().max(next[i].abs()).max(ERROR_SCALE[i]) * self.tolerance;
+            let e = err[i].abs() / scale;
+            if e.is_nan() {
+                return f64::INFINITY;
+            }
+            worst = worst.max(e);
+        }
+        worst
+    }
+
+    /// With tubing, the mean flow each line delivers to its chamber over the coming `k` fixed steps, kg/s.
+    fn arriving_mean_kg_s(&self, k: usize) -> [f64; 3] {
+        match &self.fx.tubes {
+            Some(tubes) => [0, 1, 2].map(|i| tubes[i].arriving_mean_kg_s(k)),
+            None => [0.0; 3],
         }
     }
 
@@ -976,7 +1197,8 @@ impl Plant {
     /// the block grows to θ̇ and the bristles (7×7); with tubing each line
     /// adds a 2×2 block on its tube mass and outflow, whose inverse keeps
     /// their sum (the air) exact.
-    fn ros2(&self, y: &Vector22, u: &StepInputs, h: f64) -> Vector22 {
+    /// Returns the stages k1 and k2.
+    fn ros2_stages(&self, y: &Vector22, u: &StepInputs, h: f64) -> (Vector22, Vector22) {
         const GAMMA: f64 = 1.0 + std::f64::consts::FRAC_1_SQRT_2;
         let mut a = Stiffness::zeros();
         let s0 = State::from_vector(y);
@@ -1027,15 +1249,13 @@ impl Plant {
         let trig1 = trig0.turned(&s0.theta_rad, &(s1.theta_rad - s0.theta_rad));
         let f1 = self.derivative_trig(&s1, &trig1, u, None).0.to_vector();
         let k2 = solve(f1 - k1 * 2.0);
-        y + (k1 * 3.0 + k2) * (0.5 * h)
+        (k1, k2)
     }
 
-    /// Advances by `duration_s`, rounded to whole steps.
+    /// Advances by `duration_s`, rounded to whole fixed steps.
     pub fn advance(&mut self, duration_s: f64) {
         let n = (duration_s / self.step_s).round().max(0.0) as u64;
-        for _ in 0..n {
-            self.step();
-        }
+        self.advance_steps(n);
     }
 
     /// What the six transducers read now with one conversion each (draws their noise).

@@ -260,10 +260,13 @@ impl Rig {
     }
 
     /// Advances the plant by `duration_s`, ticking the nodes at their rate
-    /// and resolving their valve commands at every plant step.
+    /// and resolving their valve commands at every plant step where one is
+    /// due. Between two such steps the plant advances in one go (with
+    /// `"ros2_adaptive"` in as few integration steps as its error allows).
     pub fn advance(&mut self, duration_s: f64) -> Result<(), TransportError> {
         let steps = (duration_s / self.plant.step_s()).round().max(0.0) as u64;
-        for _ in 0..steps {
+        let mut done = 0;
+        while done < steps {
             let now_us = micros(self.plant.time_s());
             if self.nodes.iter().any(|n| n.tick_due(now_us)) {
                 let conversions = self.nodes.each_ref().map(|n| n.config().adc_oversampling);
@@ -304,9 +307,30 @@ impl Rig {
                 };
                 self.plant.command(i, command);
             }
-            self.plant.step();
+            let quiet = self.steps_without_event(steps - done);
+            self.plant.advance_steps(quiet);
+            done += quiet;
         }
         Ok(())
+    }
+
+    /// How many plant steps (1..=`cap`) pass before the next one at which
+    /// a node's tick or valve edge is due.
+    fn steps_without_event(&self, cap: u64) -> u64 {
+        let mut j = 1;
+        while j < cap {
+            let now_us = micros(self.plant.time_after_s(j));
+            let due = self
+                .nodes
+                .iter()
+                .zip(&self.valve_edge_us)
+                .any(|(n, &edge)| n.tick_due(now_us) || now_us >= edge);
+            if due {
+                break;
+            }
+            j += 1;
+        }
+        j
     }
 
     /// Advances the plant to the first of its steps at or after `t_s`.

@@ -100,6 +100,19 @@ impl Tube {
         self.delay.oldest()
     }
 
+    /// Mean flow arriving at the chamber over the coming `k` steps, kg/s
+    /// (`k` at most the delay: what arrives has left the tube already).
+    pub fn arriving_mean_kg_s(&self, k: usize) -> f64 {
+        self.delay.oldest_mean(k)
+    }
+
+    /// Records the mean flow that left the tube over the `k` steps just taken.
+    pub fn departed_over(&mut self, flow_kg_s: f64, k: usize) {
+        for _ in 0..k {
+            self.delay.push(flow_kg_s);
+        }
+    }
+
     /// Records the mean flow that left the tube over the step just taken.
     pub fn departed(&mut self, flow_kg_s: f64) {
         self.delay.push(flow_kg_s);
@@ -133,6 +146,22 @@ impl DelayLine {
     /// The value pushed `n` pushes ago (zero at first).
     fn oldest(&self) -> f64 {
         self.values[self.head]
+    }
+
+    /// The mean of the `k` oldest values (`k` clamped to 1..=len).
+    fn oldest_mean(&self, k: usize) -> f64 {
+        let n = self.values.len();
+        let k = k.clamp(1, n);
+        let mut sum = 0.0;
+        let mut at = self.head;
+        for _ in 0..k {
+            sum += self.values[at];
+            at += 1;
+            if at == n {
+                at = 0;
+            }
+        }
+        sum / k as f64
     }
 
     fn push(&mut self, v: f64) {

@@ -125,6 +125,11 @@ impl SwitchingValve {
         self.open
     }
 
+    /// When the valve switches next (`None`: it stays as it is until commanded).
+    pub fn switch_at_s(&self) -> Option<f64> {
+        self.switch_at_s
+    }
+
     /// Whether the valve is open now.
     pub fn is_open(&self) -> bool {
         self.open

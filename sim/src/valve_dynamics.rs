@@ -194,6 +194,21 @@ impl PoppetValve {
         ahead.advance(t_s + h_s) / h_s
     }
 
+    /// Until when the lift stays as it is now, s: `None` while nothing is
+    /// pending and the poppet rests, the time of its next force change
+    /// while it rests with one pending, and the time it last moved to
+    /// (at most now) while it travels.
+    pub fn still_until_s(&self) -> Option<f64> {
+        let target = if self.force_on { 1.0 } else { 0.0 };
+        if self.lift != target {
+            Some(self.lift_t_s)
+        } else if self.n_pending > 0 {
+            Some(self.pending[0].at_s)
+        } else {
+            None
+        }
+    }
+
     /// Lift now (after the last [`advance`](Self::advance)).
     pub fn lift(&self) -> f64 {
         self.lift

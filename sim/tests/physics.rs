@@ -137,7 +137,12 @@ fn energy_drift(method: Method, step_s: f64) -> (f64, f64) {
     let mut file = ideal_file();
     file.truth.integration.method = method;
     file.truth.integration.step_s = step_s;
-    let mut plant = Plant::new(&file);
+    energy_drift_of(&file).0
+}
+
+/// [`energy_drift`] of a plant file, and the integration steps it took.
+fn energy_drift_of(file: &PlantFile) -> ((f64, f64), u64) {
+    let mut plant = Plant::new(file);
     tilted(&mut plant, [3.0, -2.0], 2.5e5);
     let meter = EnergyMeter::new(&plant);
     let e0 = meter.energy(&plant);
@@ -152,7 +157,36 @@ fn energy_drift(method: Method, step_s: f64) -> (f64, f64) {
         );
         worst = worst.max((meter.energy(&plant) - e0).abs());
     }
-    (worst, peak)
+    ((worst, peak), plant.integration_steps())
+}
+
+#[test]
+fn adaptive_ros2_keeps_the_energy_drift_bound_of_the_fixed_step() {
+    let adaptive = |tolerance: f64| {
+        let mut file = ideal_file();
+        file.truth.integration.method = Method::Ros2Adaptive;
+        file.truth.integration.step_s = 1e-4;
+        file.truth.integration.tolerance = tolerance;
+        energy_drift_of(&file)
+    };
+    let ((shipped, peak), steps) = adaptive(default_file().truth.integration.tolerance);
+    let ((tight, _), tight_steps) = adaptive(1e-5);
+    eprintln!(
+        "adaptive ROS2 energy drift: {shipped:e} J at the default tolerance ({steps} steps), \
+         {tight:e} J at 1e-5 ({tight_steps} steps), peak T {peak} J"
+    );
+    assert!(peak > 0.1, "the platform should swing (peak T = {peak} J)");
+    // The fixed ROS2's bound at 0.1 ms.
+    assert!(
+        shipped < 2e-4 * peak,
+        "drift {shipped} J at the default tolerance"
+    );
+    assert!(
+        tight < shipped,
+        "tolerance 1e-5 drifts {tight} J, the default {shipped} J"
+    );
+    // 2 s is 20 000 fixed steps.
+    assert!(steps < 20_000 / 2, "{steps} adaptive steps");
 }
 
 #[test]

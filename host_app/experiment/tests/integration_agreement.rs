@@ -1,0 +1,81 @@
+//! The realistic plant's error-controlled integration (`"ros2_adaptive"`)
+//! against the fixed-step ROS2 it replaces as the default: the same 60 s
+//! closed-loop sine, the same seeds, every Table I index within a stated
+//! tolerance (docs/realistic-plant.md, "Speed", has the table).
+
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::panic,
+    clippy::print_stderr
+)]
+
+use pamrig_control::config::ControllerKind;
+use pamrig_control::indexes::Indexes;
+use pamrig_control::trajectory::Trajectory;
+use pamrig_experiment::runner::{RunSpec, run_builtin};
+use pamrig_sim::PlantFile;
+use pamrig_sim::params::Method;
+
+fn indexes(name: &str, method: Method, seconds: f64) -> Indexes {
+    let path = format!(
+        "{}/../../sim/plants/{name}.toml",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let mut plant = PlantFile::load(std::path::Path::new(&path)).unwrap();
+    plant.truth.integration.method = method;
+    let spec = RunSpec::paper(
+        ControllerKind::Diarc,
+        Trajectory::paper_sine(),
+        plant,
+        seconds,
+    )
+    .unwrap();
+    run_builtin(&spec, |_| {}).unwrap().indexes
+}
+
+/// Each index of `fast` against `reference`: (name, fast, reference, signed relative difference).
+fn compare(fast: &Indexes, reference: &Indexes) -> Vec<(String, f64, f64, f64)> {
+    let mut rows = Vec::new();
+    let mut add = |name: &str, a: &[f64], b: &[f64]| {
+        for (i, (x, y)) in a.iter().zip(b).enumerate() {
+            rows.push((format!("{name}[{i}]"), *x, *y, (x - y) / y.abs().max(1e-12)));
+        }
+    };
+    add("L2[e] deg", &fast.l2_e_deg, &reference.l2_e_deg);
+    add("e_M deg", &fast.e_m_deg, &reference.e_m_deg);
+    add("e_F deg", &fast.e_f_deg, &reference.e_f_deg);
+    add("L2[u]", &fast.l2_u, &reference.l2_u);
+    add("L2[du]", &fast.l2_du, &reference.l2_du);
+    add("c_u", &fast.c_u, &reference.c_u);
+    rows
+}
+
+/// The stated tolerance: every index within 5 % of the fixed-step run's.
+/// (The seed alone moves L2[e] by up to 22 % and e_F by up to 38 % on this
+/// plant, docs/realistic-plant.md.)
+const TOLERANCE: f64 = 0.05;
+
+#[test]
+fn the_adaptive_integration_gives_the_fixed_steps_indexes_on_a_60_s_sine() {
+    let reference = indexes("realistic", Method::Ros2, 60.0);
+    let fast = indexes("realistic", Method::Ros2Adaptive, 60.0);
+    assert_eq!(fast.samples, reference.samples);
+    let rows = compare(&fast, &reference);
+    let mut worst = 0.0_f64;
+    for (name, a, b, rel) in &rows {
+        eprintln!(
+            "{name:12} adaptive {a:.5}  fixed {b:.5}  {:+.2} %",
+            rel * 100.0
+        );
+        worst = worst.max(rel.abs());
+    }
+    for (name, a, b, rel) in &rows {
+        assert!(
+            rel.abs() <= TOLERANCE,
+            "{name}: adaptive {a} against fixed {b} ({:.1} %)",
+            rel * 100.0
+        );
+    }
+    eprintln!("worst relative difference {:.2} %", worst * 100.0);
+}
