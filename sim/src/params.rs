@@ -306,21 +306,39 @@ pub struct Integration {
     pub valve_mode: ValveMode,
     /// With `"ros2_adaptive"`: the relative error a step may make, against
     /// each state's magnitude or its reference scale, whichever is larger
-    /// (default 1e-3).
-    #[serde(default = "default_tolerance")]
+    /// (default 1e-2).
+    #[serde(
+        default = "default_tolerance",
+        skip_serializing_if = "is_default_tolerance"
+    )]
     pub tolerance: f64,
     /// With `"ros2_adaptive"`: the longest step, s, rounded down to whole
     /// `step_s` (default 2 ms).
-    #[serde(default = "default_max_step_s")]
+    #[serde(
+        default = "default_max_step_s",
+        skip_serializing_if = "is_default_max_step_s"
+    )]
     pub max_step_s: f64,
 }
 
 fn default_tolerance() -> f64 {
-    1e-3
+    1e-2
 }
 
 fn default_max_step_s() -> f64 {
     2e-3
+}
+
+// Written out only where they differ from the defaults, so the plant files
+// written before these keys existed (and their content hashes) stay as they were.
+#[allow(clippy::trivially_copy_pass_by_ref, clippy::float_cmp)]
+fn is_default_tolerance(v: &f64) -> bool {
+    *v == default_tolerance()
+}
+
+#[allow(clippy::trivially_copy_pass_by_ref, clippy::float_cmp)]
+fn is_default_max_step_s(v: &f64) -> bool {
+    *v == default_max_step_s()
 }
 
 impl Integration {

@@ -4,7 +4,9 @@
 //! mass. One [`Plant::step`] advances one fixed step of the plant file's
 //! method: ROS2 at 0.1 ms in the shipped files, or RK4. Valve openings, the
 //! supply pressure, the disturbance torque and transducer faults hold over a
-//! step.
+//! step. [`Plant::advance_steps`] advances many; with `"ros2_adaptive"` it
+//! takes error-controlled steps of whole multiples of the fixed one between
+//! the changes of those inputs (see `adaptive_step`, and docs/sim.md).
 //!
 //! Why ROS2: near zero contraction rate the friction's slope is about 10⁵
 //! N·s/m per muscle, which puts an eigenvalue of the platform's velocity near
@@ -989,7 +991,7 @@ impl Plant {
                 y + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0)
             }
             Method::Ros2 | Method::Ros2Adaptive => {
-                let (k1, k2) = self.ros2_stages(&y, &u, h);
+                let (k1, k2) = self.ros2_stages(&y, &u, &u, h);
                 y + (k1 * 3.0 + k2) * (0.5 * h)
             }
         };
@@ -1059,24 +1061,31 @@ impl Plant {
     /// valves' next switching or poppet force change, the disturbance's
     /// next window, the next supply fault, and with tubing the shortest
     /// line delay (what arrives over the step must have left already).
-    /// Where an input changes within every fixed step (a poppet in travel,
-    /// the plant's own PWM carrier) it is one.
-    fn steps_inputs_hold(&self, cap: u64) -> u64 {
+    /// With valve effects a poppet's lift is linear in time between its
+    /// bends (force changes, travel ends), and the span ends at the next
+    /// bend; a bend inside the first fixed step makes it that one step,
+    /// with the fixed step's mean lift. Where an input changes within every
+    /// fixed step (the plant's own PWM carrier) it is one. Returns the span
+    /// and whether the step evaluates the lifts at its stages' times (else
+    /// the openings hold over it).
+    fn steps_inputs_hold(&self, cap: u64) -> (u64, bool) {
         let t = self.time_s();
         let mut cap = cap.max(1);
+        let mut linear = false;
         if self.mode == ValveMode::Pwm {
             if self
                 .commands
                 .iter()
                 .any(|c| matches!(c, ValveCommand::Duty(_)))
             {
-                return 1;
+                return (1, false);
             }
             if let Some(v) = self.io.valves() {
+                linear = true;
                 for valve in v.valves().iter().flatten() {
-                    if let Some(at) = valve.still_until_s() {
-                        if at <= t {
-                            return 1;
+                    if let Some(at) = valve.next_bend_s() {
+                        if at < self.time_after_s(1) {
+                            return (1, false);
                         }
                         // Every fixed step of the span ends by `at`.
                         let after = self.steps_until(at, |tj| tj > at, cap.saturating_add(1));
@@ -1105,7 +1114,21 @@ impl Plant {
         if let Some(at) = self.faults.next_supply_step_s(t) {
             cap = cap.min(self.steps_until(at, |tj| tj >= at, cap));
         }
-        cap.max(1)
+        (cap.max(1), linear)
+    }
+
+    /// With valve effects, each muscle's fill and exhaust lift at `t_s`
+    /// (the valves advanced to now or earlier; nothing advances).
+    fn lifts_at(&self, t_s: f64) -> ([f64; 3], [f64; 3]) {
+        let mut fill = [0.0; 3];
+        let mut exhaust = [0.0; 3];
+        if let Some(v) = self.io.valves() {
+            for (i, [f, e]) in v.valves().iter().enumerate() {
+                fill[i] = f.lift_at(t_s);
+                exhaust[i] = e.lift_at(t_s);
+            }
+        }
+        (fill, exhaust)
     }
 
     /// One error-controlled step of at most `left` fixed steps; returns how
@@ -1117,10 +1140,13 @@ impl Plant {
     /// one fixed step, which is taken whatever its error (as `"ros2"` would).
     fn adaptive_step(&mut self, left: u64) -> u64 {
         let t = self.time_s();
-        let (fill, exhaust) = self.openings(t);
+        let (mut fill, mut exhaust) = self.openings(t);
         let supply_pa = self.supply_pa(t);
         let disturbance_n_m = self.disturbance.at(t);
-        let cap = self.steps_inputs_hold(left.min(self.max_steps));
+        let (cap, linear) = self.steps_inputs_hold(left.min(self.max_steps));
+        if linear {
+            (fill, exhaust) = self.lifts_at(t);
+        }
         let proposed = self.next_steps.clamp(1, self.max_steps);
         let capped = cap < proposed;
         let mut k = proposed.min(cap);
@@ -1134,7 +1160,12 @@ impl Plant {
                 arriving_kg_s: self.arriving_mean_kg_s(k as usize),
             };
             let h = k as f64 * self.step_s;
-            let (k1, k2) = self.ros2_stages(&y, &u, h);
+            // The second stage sees the lifts at the step's end.
+            let mut u1 = u;
+            if linear {
+                (u1.fill, u1.exhaust) = self.lifts_at(self.time_after_s(k));
+            }
+            let (k1, k2) = self.ros2_stages(&y, &u, &u1, h);
             let next = y + (k1 * 3.0 + k2) * (0.5 * h);
             let err = self.error_norm(&y, &next, &((k1 + k2) * (0.5 * h)));
             // Hairer's controller for an error of order 2 in h: ratio
@@ -1197,8 +1228,16 @@ impl Plant {
     /// the block grows to θ̇ and the bristles (7×7); with tubing each line
     /// adds a 2×2 block on its tube mass and outflow, whose inverse keeps
     /// their sum (the air) exact.
-    /// Returns the stages k1 and k2.
-    fn ros2_stages(&self, y: &Vector22, u: &StepInputs, h: f64) -> (Vector22, Vector22) {
+    /// Returns the stages k1 and k2; the second stage's derivative is taken
+    /// with the inputs `u1` (the same as `u` but where they change linearly
+    /// over the step, the poppets' lifts at its end).
+    fn ros2_stages(
+        &self,
+        y: &Vector22,
+        u: &StepInputs,
+        u1: &StepInputs,
+        h: f64,
+    ) -> (Vector22, Vector22) {
         const GAMMA: f64 = 1.0 + std::f64::consts::FRAC_1_SQRT_2;
         let mut a = Stiffness::zeros();
         let s0 = State::from_vector(y);
@@ -1247,7 +1286,7 @@ impl Plant {
         let s1 = State::from_vector(&(y + k1 * h));
         // The second stage's angles are the first's turned by h θ̇.
         let trig1 = trig0.turned(&s0.theta_rad, &(s1.theta_rad - s0.theta_rad));
-        let f1 = self.derivative_trig(&s1, &trig1, u, None).0.to_vector();
+        let f1 = self.derivative_trig(&s1, &trig1, u1, None).0.to_vector();
         let k2 = solve(f1 - k1 * 2.0);
         (k1, k2)
     }

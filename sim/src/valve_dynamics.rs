@@ -194,19 +194,25 @@ impl PoppetValve {
         ahead.advance(t_s + h_s) / h_s
     }
 
-    /// Until when the lift stays as it is now, s: `None` while nothing is
-    /// pending and the poppet rests, the time of its next force change
-    /// while it rests with one pending, and the time it last moved to
-    /// (at most now) while it travels.
-    pub fn still_until_s(&self) -> Option<f64> {
+    /// The next time the lift's course bends, s, from its last advance:
+    /// the next force change, or the end of the present travel (`None`:
+    /// it rests with nothing pending). Between two bends the lift is linear in time.
+    pub fn next_bend_s(&self) -> Option<f64> {
         let target = if self.force_on { 1.0 } else { 0.0 };
-        if self.lift != target {
-            Some(self.lift_t_s)
-        } else if self.n_pending > 0 {
-            Some(self.pending[0].at_s)
-        } else {
-            None
+        let pending = (self.n_pending > 0).then(|| self.pending[0].at_s);
+        let stop = (self.lift != target)
+            .then(|| self.lift_t_s + (target - self.lift).abs() / self.rate_per_s);
+        match (pending, stop) {
+            (Some(a), Some(b)) => Some(a.min(b)),
+            (a, b) => a.or(b),
         }
+    }
+
+    /// The lift at `t_s` (at or after the last advance), without advancing.
+    pub fn lift_at(&self, t_s: f64) -> f64 {
+        let mut ahead = *self;
+        ahead.advance(t_s);
+        ahead.lift
     }
 
     /// Lift now (after the last [`advance`](Self::advance)).

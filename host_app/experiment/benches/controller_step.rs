@@ -92,6 +92,13 @@ fn closed_loop(c: &mut Criterion) {
     group.bench_function("one_simulated_second/realistic", |b| {
         b.iter(|| std::hint::black_box(run_builtin(&spec, |_| {}).unwrap().indexes))
     });
+    // The same with the error-controlled integration, next to the fixed
+    // ROS2 it is measured against (docs/realistic-plant.md, "Speed").
+    let mut adaptive = spec.clone();
+    adaptive.plant.truth.integration.method = pamrig_sim::params::Method::Ros2Adaptive;
+    group.bench_function("one_simulated_second/realistic_adaptive", |b| {
+        b.iter(|| std::hint::black_box(run_builtin(&adaptive, |_| {}).unwrap().indexes))
+    });
     group.finish();
 }
 
