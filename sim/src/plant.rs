@@ -1123,9 +1123,14 @@ impl Plant {
         let mut fill = [0.0; 3];
         let mut exhaust = [0.0; 3];
         if let Some(v) = self.io.valves() {
+            // A poppet at rest with nothing pending keeps its lift.
+            let at = |valve: &crate::valve_dynamics::PoppetValve| match valve.next_bend_s() {
+                Some(_) => valve.lift_at(t_s),
+                None => valve.lift(),
+            };
             for (i, [f, e]) in v.valves().iter().enumerate() {
-                fill[i] = f.lift_at(t_s);
-                exhaust[i] = e.lift_at(t_s);
+                fill[i] = at(f);
+                exhaust[i] = at(e);
             }
         }
         (fill, exhaust)
