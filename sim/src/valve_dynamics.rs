@@ -194,6 +194,27 @@ impl PoppetValve {
         ahead.advance(t_s + h_s) / h_s
     }
 
+    /// The next time the lift's course bends, s, from its last advance:
+    /// the next force change, or the end of the present travel (`None`:
+    /// it rests with nothing pending). Between two bends the lift is linear in time.
+    pub fn next_bend_s(&self) -> Option<f64> {
+        let target = if self.force_on { 1.0 } else { 0.0 };
+        let pending = (self.n_pending > 0).then(|| self.pending[0].at_s);
+        let stop = (self.lift != target)
+            .then(|| self.lift_t_s + (target - self.lift).abs() / self.rate_per_s);
+        match (pending, stop) {
+            (Some(a), Some(b)) => Some(a.min(b)),
+            (a, b) => a.or(b),
+        }
+    }
+
+    /// The lift at `t_s` (at or after the last advance), without advancing.
+    pub fn lift_at(&self, t_s: f64) -> f64 {
+        let mut ahead = *self;
+        ahead.advance(t_s);
+        ahead.lift
+    }
+
     /// Lift now (after the last [`advance`](Self::advance)).
     pub fn lift(&self) -> f64 {
         self.lift

@@ -138,7 +138,12 @@ fn energy_drift(method: Method, step_s: f64) -> (f64, f64) {
     let mut file = ideal_file();
     file.truth.integration.method = method;
     file.truth.integration.step_s = step_s;
-    let mut plant = Plant::new(&file);
+    energy_drift_of(&file).0
+}
+
+/// [`energy_drift`] of a plant file, and the integration steps it took.
+fn energy_drift_of(file: &PlantFile) -> ((f64, f64), u64) {
+    let mut plant = Plant::new(file);
     tilted(&mut plant, [3.0, -2.0], 2.5e5);
     let meter = EnergyMeter::new(&plant);
     let e0 = meter.energy(&plant);
@@ -153,21 +158,39 @@ fn energy_drift(method: Method, step_s: f64) -> (f64, f64) {
         );
         worst = worst.max((meter.energy(&plant) - e0).abs());
     }
-    (worst, peak)
+    ((worst, peak), plant.integration_steps())
 }
 
+/// The energy test of the fixed step for `"ros2_adaptive"`: its drift
+/// shrinks with the tolerance, and at 3e-4 it keeps the fixed ROS2's bound
+/// at 0.1 ms. At the default 1e-2 it does not (0.39 J of 6.4 J peak over
+/// 2 s, against 5e-4 J fixed): the local error control lets Heun's energy
+/// growth of an undamped oscillation run over 1 ms steps, which is why the
+/// shipped plant files stay on `"ros2"` (docs/sim.md, integration).
 #[test]
-fn ros2_conserves_energy_to_second_order() {
-    let (coarse, peak) = energy_drift(Method::Ros2, 2e-4);
-    let (fine, _) = energy_drift(Method::Ros2, 1e-4);
-    eprintln!("ROS2 energy drift: {coarse:e} J at 200 µs, {fine:e} J at 100 µs, peak T {peak} J");
+fn adaptive_ros2_keeps_the_energy_drift_bound_at_a_tight_tolerance() {
+    let adaptive = |tolerance: f64| {
+        let mut file = ideal_file();
+        file.truth.integration.method = Method::Ros2Adaptive;
+        file.truth.integration.step_s = 1e-4;
+        file.truth.integration.tolerance = tolerance;
+        energy_drift_of(&file)
+    };
+    let ((loose, peak), loose_steps) = adaptive(default_file().truth.integration.tolerance);
+    let ((middle, _), middle_steps) = adaptive(1e-3);
+    let ((tight, _), tight_steps) = adaptive(3e-4);
+    eprintln!(
+        "adaptive ROS2 energy drift over 2 s: {loose:e} J at the default tolerance \
+         ({loose_steps} steps), {middle:e} J at 1e-3 ({middle_steps}), {tight:e} J at 3e-4 \
+         ({tight_steps}); peak T {peak} J"
+    );
     assert!(peak > 0.1, "the platform should swing (peak T = {peak} J)");
-    // Without friction A = 0 and ROS2 is Heun's method, whose energy error on
-    // an oscillation is O(h³) over a fixed time: halving the step divides the
-    // drift by about 8 (at least 4 for any second-order method).
-    let ratio = coarse / fine;
-    assert!((3.5..9.0).contains(&ratio), "drift ratio {ratio}");
-    assert!(fine < 2e-4 * peak, "drift {fine} J at the shipped step");
+    assert!(tight < middle && middle < loose, "{tight} {middle} {loose}");
+    // The fixed ROS2's bound at 0.1 ms.
+    assert!(tight < 2e-4 * peak, "drift {tight} J at tolerance 3e-4");
+    // 2 s is 20 000 fixed steps; a looser tolerance takes fewer.
+    assert!(loose_steps < middle_steps && middle_steps < tight_steps);
+    assert!(tight_steps <= 20_000);
 }
 
 /// Over 1 s with the valves closed, from a tilt at 200 kPa: how far the
