@@ -3,7 +3,7 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-use pamrig_protocol::sdo::{Expedited, Initiate, SdoDecodeError, Segment};
+use pamrig_protocol::sdo::{BlockSegment, Expedited, Initiate, SdoDecodeError, Segment};
 use pamrig_protocol::{AbortCode, SdoRequest, SdoResponse};
 use proptest::prelude::*;
 
@@ -45,6 +45,38 @@ fn request() -> impl Strategy<Value = SdoRequest> {
                 code: AbortCode(c),
             }
         }),
+        (
+            any::<u16>(),
+            any::<u8>(),
+            any::<bool>(),
+            proptest::option::of(any::<u32>())
+        )
+            .prop_map(
+                |(index, subindex, crc, size)| SdoRequest::InitiateBlockDownload {
+                    index,
+                    subindex,
+                    crc,
+                    size,
+                }
+            ),
+        (0u8..=7, any::<u16>())
+            .prop_map(|(unused, crc)| SdoRequest::EndBlockDownload { unused, crc }),
+    ]
+}
+
+fn response() -> impl Strategy<Value = SdoResponse> {
+    prop_oneof![
+        (any::<u16>(), any::<u8>(), any::<bool>(), 1u8..=127).prop_map(
+            |(index, subindex, crc, blksize)| SdoResponse::InitiateBlockDownload {
+                index,
+                subindex,
+                crc,
+                blksize,
+            }
+        ),
+        (0u8..=127, 1u8..=127)
+            .prop_map(|(ackseq, blksize)| SdoResponse::BlockAck { ackseq, blksize }),
+        Just(SdoResponse::EndBlockDownload),
     ]
 }
 
@@ -57,12 +89,28 @@ proptest! {
     ) {
         match SdoRequest::from_bytes(&bytes) {
             Ok(r) => prop_assert_eq!(SdoRequest::from_bytes(&r.to_bytes()), Ok(r)),
-            Err(SdoDecodeError::UnsupportedCommand(cs)) => prop_assert!(cs >= 5),
+            // Block upload and the reserved specifier.
+            Err(SdoDecodeError::UnsupportedCommand(cs)) => prop_assert!(cs == 5 || cs == 7),
+            Err(e) => prop_assert!(false, "{e}"),
         }
         match SdoResponse::from_bytes(&bytes) {
             Ok(r) => prop_assert_eq!(SdoResponse::from_bytes(&r.to_bytes()), Ok(r)),
-            Err(SdoDecodeError::UnsupportedCommand(cs)) => prop_assert!(cs >= 5),
+            Err(SdoDecodeError::UnsupportedCommand(cs)) => prop_assert!(cs >= 6),
+            // Only block download responses have fields to refuse.
+            Err(_) => prop_assert_eq!(bytes[0] >> 5, 5),
         }
+        match BlockSegment::from_bytes(&bytes) {
+            Ok(s) => prop_assert_eq!(s.to_bytes(), bytes),
+            Err(e) => prop_assert_eq!(
+                (e, bytes[0] & 0x7F),
+                (SdoDecodeError::SequenceNumber(0), 0)
+            ),
+        }
+    }
+
+    #[test]
+    fn every_block_response_survives_its_bytes(r in response()) {
+        prop_assert_eq!(SdoResponse::from_bytes(&r.to_bytes()), Ok(r));
     }
 
     #[test]
