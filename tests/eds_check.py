@@ -32,6 +32,11 @@ def main():
         ("watchdog", "cycles"): (canopen.objectdictionary.UNSIGNED8, "rw", 10, 1, 100),
         ("heartbeat_time", None): (canopen.objectdictionary.UNSIGNED16, "rw", 100, 10, 10000),
         ("live", "pressure"): (canopen.objectdictionary.REAL32, "ro", 0.0, None, None),
+        # CiA 302-3 program download: a block download into 0x1F50 sub 1.
+        ("program_data", "program_1"): (canopen.objectdictionary.DOMAIN, "rw", b"", None, None),
+        ("program_control", "program_1"): (canopen.objectdictionary.UNSIGNED8, "rw", 1, 0, 3),
+        ("program_software_id", "program_1"): (canopen.objectdictionary.UNSIGNED32, "ro", 0, None, None),
+        ("flash_status", "program_1"): (canopen.objectdictionary.UNSIGNED32, "ro", 0, None, None),
     }
     for (name, member), (dtype, access, default, lo, hi) in expect.items():
         var = od[name] if member is None else od[name][member]
@@ -40,6 +45,9 @@ def main():
             sys.exit(f"{name}.{member}: {got}, expected {(dtype, access, default, lo, hi)}")
     if od["device_name"].default != "pamrig muscle driver node":
         sys.exit(f"device_name: {od['device_name'].default!r}")
+    for index in (0x1F50, 0x1F51, 0x1F56, 0x1F57):
+        if od[index][1].index != index:
+            sys.exit(f"0x{index:04X} sub 1 is not where CiA 302-3 puts it")
     if od[0x1018][3].default != 2:
         sys.exit("identity.revision is not the protocol version")
     print(f"{EDS.name}: {len(od)} objects, {entries} entries load with canopen {canopen.__version__}")

@@ -16,6 +16,7 @@ pub mod hal;
 pub mod nmt;
 pub mod node;
 pub mod pressure_loop;
+pub mod program;
 pub mod pwm;
 #[cfg(feature = "replay")]
 pub mod replay;

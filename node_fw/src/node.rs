@@ -31,6 +31,7 @@ use pamrig_protocol::{
 use crate::config::{NodeConfig, SafeState};
 use crate::nmt::{Nmt, NmtEffect};
 use crate::pressure_loop::{ActiveSetpoint, PressureLoop};
+use crate::program::{NoProgramStore, ProgramSink};
 use crate::pwm::{Override, Pwm, PwmOutput};
 use crate::sdo_server::SdoServer;
 use crate::watchdog::{SetpointCheck, TripCause, Watchdog};
@@ -103,6 +104,10 @@ pub struct Node {
     /// The configuration of [`Node::new`], which 0x1011 restores.
     factory: NodeConfig,
     sdo: SdoServer,
+    /// The last program control command taken (0x1F51).
+    program_command: u8,
+    /// The CiA 302-3 error code of the flash status (0x1F57 bits 1-7).
+    flash_error: u8,
     errors: ErrorHistory,
     /// A save or restore waits to be written to the storage.
     save_requested: bool,
@@ -139,6 +144,8 @@ impl Node {
             stored: config,
             factory: config,
             sdo: SdoServer::new(),
+            program_command: crate::program::ProgramCommand::Start.code(),
+            flash_error: 0,
             errors: ErrorHistory::default(),
             save_requested: false,
             storage: None,
@@ -301,14 +308,31 @@ impl Node {
     fn reset_application(&mut self) {
         let (stored, factory, storage) = (self.stored, self.factory, self.storage);
         let save_requested = self.save_requested;
+        let (program_command, flash_error) = (self.program_command, self.flash_error);
         *self = Self::new(stored);
         self.factory = factory;
         self.storage = storage;
         self.save_requested = save_requested;
+        self.program_command = program_command;
+        self.flash_error = flash_error;
     }
 
-    /// Handles one received frame.
+    /// Handles one received frame, on a node without a program store: a
+    /// program download is refused ([`NoProgramStore`]).
     pub fn on_frame(&mut self, id: Id, remote: bool, data: &[u8], now_us: u64) {
+        self.on_frame_with_program(id, remote, data, now_us, &mut NoProgramStore);
+    }
+
+    /// Handles one received frame; a program download (0x1F50) and the
+    /// program control commands (0x1F51) go to `program`.
+    pub fn on_frame_with_program(
+        &mut self,
+        id: Id,
+        remote: bool,
+        data: &[u8],
+        now_us: u64,
+        program: &mut dyn ProgramSink,
+    ) {
         if !self.accepts(id) {
             return;
         }
@@ -373,7 +397,7 @@ impl Node {
             Message::SdoRequest(node, frame)
                 if node == me && self.nmt.state() != NmtState::Stopped =>
             {
-                self.on_sdo(&frame.0, now_us);
+                self.on_sdo(&frame.0, now_us, program);
             }
             Message::Setpoint(node, sp) if node == me && self.nmt.is_operational() => {
                 match self.watchdog.on_setpoint(sp.sync) {

@@ -145,7 +145,10 @@ pub fn crc32(data: &[u8]) -> u32 {
 fn persisted(e: &Entry) -> bool {
     e.access == Access::ReadWrite
         && e.data_type.size().is_some()
-        && !matches!(e.key, Key::StoreAll | Key::RestoreAll | Key::ErrorCount)
+        && !matches!(
+            e.key,
+            Key::StoreAll | Key::RestoreAll | Key::ErrorCount | Key::ProgramControl
+        )
 }
 
 /// The page image of `node`'s stored configuration, with `sequence`.

@@ -230,20 +230,24 @@ fn every_abort_path_answers_with_its_code() {
         download_expedited(&mut node, 0x1003, 0, &[3]),
         Some(AbortCode::INVALID_VALUE)
     );
-    // Block transfers and unknown specifiers.
-    deliver(
-        &mut node,
-        Message::SdoRequest(me(), SdoFrame([0xC0, 0, 0x20, 1, 0, 0, 0, 0])),
-        30,
-    );
-    let r = node.pop_transmit();
-    let Some(Message::SdoResponse(_, f)) = r else {
-        panic!("{r:?}")
-    };
-    assert_eq!(
-        abort_code(SdoResponse::from_bytes(&f.0).ok()),
-        Some(AbortCode::COMMAND_INVALID)
-    );
+    // Block download into an entry that is not a DOMAIN; block upload and
+    // the reserved specifier.
+    for (byte0, code) in [
+        (0xC0, AbortCode::UNSUPPORTED_ACCESS),
+        (0xA0, AbortCode::COMMAND_INVALID),
+        (0xE0, AbortCode::COMMAND_INVALID),
+    ] {
+        deliver(
+            &mut node,
+            Message::SdoRequest(me(), SdoFrame([byte0, 0, 0x20, 1, 0, 0, 0, 0])),
+            30,
+        );
+        let r = node.pop_transmit();
+        let Some(Message::SdoResponse(_, f)) = r else {
+            panic!("{r:?}")
+        };
+        assert_eq!(abort_code(SdoResponse::from_bytes(&f.0).ok()), Some(code));
+    }
     // A segment with no transfer under way.
     assert_eq!(
         abort_code(exchange(

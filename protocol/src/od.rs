@@ -25,6 +25,8 @@ pub enum DataType {
     Real32,
     /// VISIBLE_STRING (no terminator; the length is the transfer's).
     VisibleString,
+    /// DOMAIN: bytes of any length, streamed (a program image).
+    Domain,
 }
 
 impl DataType {
@@ -36,16 +38,17 @@ impl DataType {
             DataType::Unsigned32 => 0x0007,
             DataType::Real32 => 0x0008,
             DataType::VisibleString => 0x0009,
+            DataType::Domain => 0x000F,
         }
     }
 
-    /// Size of a value in bytes; `None` for strings.
+    /// Size of a value in bytes; `None` for strings and domains.
     pub const fn size(self) -> Option<usize> {
         match self {
             DataType::Unsigned8 => Some(1),
             DataType::Unsigned16 => Some(2),
             DataType::Unsigned32 | DataType::Real32 => Some(4),
-            DataType::VisibleString => None,
+            DataType::VisibleString | DataType::Domain => None,
         }
     }
 
@@ -57,6 +60,7 @@ impl DataType {
             DataType::Unsigned32 => "UNSIGNED32",
             DataType::Real32 => "REAL32",
             DataType::VisibleString => "VISIBLE_STRING",
+            DataType::Domain => "DOMAIN",
         }
     }
 }
@@ -140,6 +144,15 @@ pub enum Key {
     LiveDc2,
     LiveBeta(u8),
     LivePd,
+    /// Program data (0x1F50): a block download streams into the node's
+    /// program store; reads give no bytes.
+    ProgramData,
+    /// Program control (0x1F51): the last command taken.
+    ProgramControl,
+    /// Program software identification (0x1F56) of the stored program.
+    ProgramSoftwareId,
+    /// Flash status identification (0x1F57).
+    FlashStatus,
 }
 
 /// How an object is built, as CiA 306 names it.
@@ -363,10 +376,10 @@ pub const MAX_VALUE_LEN: usize = 32;
 /// The node's name (0x1008).
 pub const DEVICE_NAME: &str = "pamrig muscle driver node";
 
-use DataType::{Real32, Unsigned8, Unsigned16, Unsigned32, VisibleString};
+use DataType::{Domain, Real32, Unsigned8, Unsigned16, Unsigned32, VisibleString};
 
 /// The objects, in index order.
-pub static OBJECTS: [Object; 18] = [
+pub static OBJECTS: [Object; 22] = [
     obj(0x1000, "device_type", ObjectKind::Var),
     obj(0x1001, "error_register", ObjectKind::Var),
     obj(0x1003, "error_history", ObjectKind::Array),
@@ -377,6 +390,10 @@ pub static OBJECTS: [Object; 18] = [
     obj(0x1011, "restore", ObjectKind::Array),
     obj(0x1017, "heartbeat_time", ObjectKind::Var),
     obj(0x1018, "identity", ObjectKind::Record),
+    obj(0x1F50, "program_data", ObjectKind::Array),
+    obj(0x1F51, "program_control", ObjectKind::Array),
+    obj(0x1F56, "program_software_id", ObjectKind::Array),
+    obj(0x1F57, "flash_status", ObjectKind::Array),
     obj(0x2000, "pressure_loop", ObjectKind::Record),
     obj(0x2001, "estimator", ObjectKind::Record),
     obj(0x2002, "limits", ObjectKind::Record),
@@ -404,7 +421,7 @@ const fn error_field(n: u8, name: &'static str) -> Entry {
 }
 
 /// Every entry, sorted by index and subindex.
-pub static DICTIONARY: [Entry; 59] = [
+pub static DICTIONARY: [Entry; 67] = [
     entry(0x1000, 0, "device_type", Unsigned32).about("Device type: no CiA device profile"),
     entry(0x1001, 0, "error_register", Unsigned8)
         .ro(Key::ErrorRegister)
@@ -454,6 +471,27 @@ pub static DICTIONARY: [Entry; 59] = [
         .default(crate::heartbeat::PROTOCOL_VERSION as f64)
         .about("Revision number: the wire protocol version"),
     entry(0x1018, 4, "identity.serial", Unsigned32).about("Serial number (none)"),
+    highest(0x1F50, "program_data.highest", 1),
+    entry(0x1F50, 1, "program_data.program_1", Domain)
+        .rw(Key::ProgramData)
+        .text("")
+        .critical()
+        .about("Program image: block download (with CRC) into the node's program store; reads no bytes"),
+    highest(0x1F51, "program_control.highest", 1),
+    entry(0x1F51, 1, "program_control.program_1", Unsigned8)
+        .rw(Key::ProgramControl)
+        .range(0.0, 3.0)
+        .default(1.0)
+        .critical()
+        .about("CiA 302-3 program control: 0 stop, 1 start, 2 reset, 3 clear; reads the last command taken"),
+    highest(0x1F56, "program_software_id.highest", 1),
+    entry(0x1F56, 1, "program_software_id.program_1", Unsigned32)
+        .ro(Key::ProgramSoftwareId)
+        .about("Identification of the program in the store (0: none)"),
+    highest(0x1F57, "flash_status.highest", 1),
+    entry(0x1F57, 1, "flash_status.program_1", Unsigned32)
+        .ro(Key::FlashStatus)
+        .about("CiA 302-3 flash status: bit 0 download in progress, bits 1-7 error code (docs/nodes.md)"),
     highest(0x2000, "pressure_loop.highest", 6),
     entry(0x2000, 1, "pressure_loop.k3", Real32)
         .rw(Key::K3)
@@ -706,7 +744,10 @@ mod tests {
             if let DefaultValue::Text(t) = a.default {
                 assert!(t.len() <= MAX_VALUE_LEN, "{}", a.name);
             }
-            assert_eq!(a.data_type == VisibleString, a.data_type.size().is_none());
+            assert_eq!(
+                matches!(a.data_type, VisibleString | Domain),
+                a.data_type.size().is_none()
+            );
         }
     }
 
@@ -721,6 +762,13 @@ mod tests {
         assert_eq!(find(0xFFFF, 0xFF), Err(AbortCode::NO_OBJECT));
         assert_eq!(by_name("pressure_loop.k3").map(|e| e.index), Some(0x2000));
         assert_eq!(by_name("device_name").map(|e| e.index), Some(0x1008));
+        assert_eq!(find(0x1F50, 1).map(|e| e.key), Ok(Key::ProgramData));
+        assert_eq!(find(0x1F51, 1).map(|e| e.key), Ok(Key::ProgramControl));
+        assert_eq!(find(0x1F56, 1).map(|e| e.key), Ok(Key::ProgramSoftwareId));
+        assert_eq!(find(0x1F57, 1).map(|e| e.key), Ok(Key::FlashStatus));
+        assert_eq!(find(0x1F50, 2), Err(AbortCode::NO_SUBINDEX));
+        assert_eq!(find(0x1F52, 0), Err(AbortCode::NO_OBJECT));
+        assert_eq!(find(0x1F50, 1).map(|e| e.data_type.code()), Ok(0x000F));
     }
 
     #[test]

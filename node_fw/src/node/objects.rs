@@ -17,6 +17,7 @@ use pamrig_protocol::{AbortCode, ErrorCode, Message, NmtState};
 use super::Node;
 use crate::config::{NodeConfig, SafeState};
 use crate::pressure_loop::PressureLoop;
+use crate::program::{ProgramCommand, ProgramSink};
 use crate::sdo_server::Dictionary;
 use crate::storage::Page;
 use crate::watchdog::Watchdog;
@@ -98,13 +99,28 @@ impl Node {
         self.emergency(ErrorCode::STORED_CONFIG_INVALID, 1);
     }
 
-    pub(super) fn on_sdo(&mut self, bytes: &[u8; 8], now_us: u64) {
+    pub(super) fn on_sdo(&mut self, bytes: &[u8; 8], now_us: u64, program: &mut dyn ProgramSink) {
         let mut server = self.sdo;
-        let response = server.on_request(bytes, now_us, self);
+        let mut dict = WithProgram {
+            node: self,
+            sink: program,
+        };
+        let response = server.on_request(bytes, now_us, &mut dict);
         self.sdo = server;
         if let Some(r) = response {
             self.send(Message::SdoResponse(self.config.node_id, r.into()));
         }
+    }
+
+    /// The flash status (0x1F57): bit 0 a program download is under way,
+    /// bits 1-7 the CiA 302-3 error code of the last one ([`flash_error`]).
+    pub fn flash_status(&self) -> u32 {
+        u32::from(self.sdo.block_download_active()) | u32::from(self.flash_error) << 1
+    }
+
+    /// The last program control command taken (0x1F51).
+    pub fn program_command(&self) -> u8 {
+        self.program_command
     }
 
     fn number(&self, key: Key) -> Option<Number> {
@@ -146,6 +162,11 @@ impl Node {
             Key::LiveDc2 => real(self.pressure_loop.dc2_pa_s()),
             Key::LiveBeta(i) => real(beta.get(usize::from(i)).copied().unwrap_or(f32::NAN)),
             Key::LivePd => real(self.p_d_pa),
+            Key::ProgramData => return None,
+            Key::ProgramControl => Number::Unsigned(u32::from(self.program_command)),
+            // Without a program store there is no program to identify.
+            Key::ProgramSoftwareId => Number::Unsigned(0),
+            Key::FlashStatus => Number::Unsigned(self.flash_status()),
         })
     }
 
@@ -181,6 +202,10 @@ impl Dictionary for Node {
                 *o = *b;
             }
             return Ok(n);
+        }
+        if entry.key == Key::ProgramData {
+            // Images are written, never read back.
+            return Ok(0);
         }
         let number = match entry.key {
             Key::Const => number_from_default(entry),
@@ -238,10 +263,111 @@ impl Dictionary for Node {
                 self.save_requested = true;
                 return Ok(());
             }
+            // Without a program store (see `WithProgram`).
+            Key::ProgramData | Key::ProgramControl => return Err(AbortCode::CANNOT_STORE),
             key => set_config(&mut c, key, number)?,
         }
         self.apply(c, entry.critical);
         Ok(())
+    }
+}
+
+/// CiA 302-3 flash status error codes (0x1F57 bits 1-7).
+pub mod flash_error {
+    /// No error: the last download completed with its CRC.
+    pub const NONE: u8 = 0;
+    /// No valid program: a download began and did not complete, or the
+    /// store was cleared.
+    pub const NO_VALID_PROGRAM: u8 = 1;
+    /// Data format error or data CRC error: the CRC did not match.
+    pub const CRC: u8 = 3;
+    /// Flash write error: the store refused data or the end of a download.
+    pub const WRITE: u8 = 5;
+    /// Flash secured (write access denied): the store refused the download
+    /// at its start (no store, an image too large).
+    pub const SECURED: u8 = 7;
+}
+
+/// The node's dictionary with its program store: what the SDO server is
+/// handed. Program control goes to the store; the store's calls are
+/// followed to keep the flash status.
+struct WithProgram<'a> {
+    node: &'a mut Node,
+    sink: &'a mut dyn ProgramSink,
+}
+
+impl Dictionary for WithProgram<'_> {
+    fn read(&self, entry: &Entry, out: &mut [u8; MAX_VALUE_LEN]) -> Result<usize, AbortCode> {
+        if entry.key == Key::ProgramSoftwareId {
+            let id = self.sink.software_id().to_le_bytes();
+            for (o, b) in out.iter_mut().zip(&id) {
+                *o = *b;
+            }
+            return Ok(id.len());
+        }
+        self.node.read(entry, out)
+    }
+
+    fn check_write(&self, entry: &Entry) -> Result<(), AbortCode> {
+        self.node.check_write(entry)
+    }
+
+    fn write(&mut self, entry: &Entry, value: &[u8]) -> Result<(), AbortCode> {
+        if entry.key != Key::ProgramControl {
+            return self.node.write(entry, value);
+        }
+        self.node.check_write(entry)?;
+        let value = match entry.parse(value)? {
+            Number::Unsigned(u) => u,
+            Number::Real(r) => r as u32,
+        };
+        let command = u8::try_from(value)
+            .ok()
+            .and_then(ProgramCommand::from_u8)
+            .ok_or(AbortCode::INVALID_VALUE)?;
+        self.sink.control(command)?;
+        self.node.program_command = command.code();
+        if command == ProgramCommand::Clear {
+            self.node.flash_error = flash_error::NO_VALID_PROGRAM;
+        }
+        Ok(())
+    }
+
+    fn program(&mut self) -> Option<&mut dyn ProgramSink> {
+        Some(self)
+    }
+}
+
+impl ProgramSink for WithProgram<'_> {
+    fn begin(&mut self, size: Option<u32>) -> Result<(), AbortCode> {
+        self.node.flash_error = flash_error::NO_VALID_PROGRAM;
+        self.sink
+            .begin(size)
+            .inspect_err(|_| self.node.flash_error = flash_error::SECURED)
+    }
+
+    fn write(&mut self, offset: u32, bytes: &[u8]) -> Result<(), AbortCode> {
+        self.sink
+            .write(offset, bytes)
+            .inspect_err(|_| self.node.flash_error = flash_error::WRITE)
+    }
+
+    fn finish(&mut self, len: u32, crc_ok: bool) -> Result<(), AbortCode> {
+        let r = self.sink.finish(len, crc_ok);
+        self.node.flash_error = match (&r, crc_ok) {
+            (Err(_), _) => flash_error::WRITE,
+            (Ok(()), false) => flash_error::CRC,
+            (Ok(()), true) => flash_error::NONE,
+        };
+        r
+    }
+
+    fn control(&mut self, command: ProgramCommand) -> Result<(), AbortCode> {
+        self.sink.control(command)
+    }
+
+    fn software_id(&self) -> u32 {
+        self.sink.software_id()
     }
 }
 
@@ -299,7 +425,11 @@ pub(crate) fn set_config(c: &mut NodeConfig, key: Key, number: Number) -> Result
         | Key::LivePd
         | Key::ErrorCount
         | Key::StoreAll
-        | Key::RestoreAll => return Err(AbortCode::READ_ONLY),
+        | Key::RestoreAll
+        | Key::ProgramData
+        | Key::ProgramControl
+        | Key::ProgramSoftwareId
+        | Key::FlashStatus => return Err(AbortCode::READ_ONLY),
     }
     Ok(())
 }
