@@ -22,6 +22,7 @@ pub mod muscle;
 pub mod node_storage;
 pub mod params;
 pub mod plant;
+pub mod program_store;
 pub mod rig;
 pub mod sensors;
 pub mod spread;

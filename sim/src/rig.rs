@@ -20,6 +20,7 @@ use crate::bus::{VirtualBus, WireTiming};
 use crate::node_storage::FileStorage;
 use crate::params::{Model, PlantFile, ValveMode};
 use crate::plant::{Plant, ValveCommand};
+use crate::program_store::MemoryProgramStore;
 use crate::transport::{Transport, TransportError};
 
 /// A node configuration from the nominal model of a plant file: the node
@@ -133,6 +134,8 @@ pub struct Rig {
     storage: Option<[FileStorage; 3]>,
     /// With wire timing: the virtual bus whose time follows the plant's.
     wire_clock: Option<VirtualBus>,
+    /// Per node, where a program download goes.
+    programs: [MemoryProgramStore; 3],
 }
 
 /// Whether a frame is the SYNC.
@@ -170,7 +173,14 @@ impl Rig {
             tap: None,
             storage: None,
             wire_clock: None,
+            programs: Default::default(),
         }
+    }
+
+    /// Node `index`'s (0, 1 or 2) program store: what a program download
+    /// into its 0x1F50 left.
+    pub fn program_store(&self, index: usize) -> Option<&MemoryProgramStore> {
+        self.programs.get(index)
     }
 
     /// Runs the rig on `bus`'s wire timing ([`VirtualBus::set_wire_timing`],
@@ -397,9 +407,15 @@ impl Rig {
                 data: frame.data(),
             },
         );
-        if let Some(node) = self.nodes.get_mut(i) {
+        if let (Some(node), Some(program)) = (self.nodes.get_mut(i), self.programs.get_mut(i)) {
             self.valve_edge_us[i] = 0;
-            node.on_frame(frame.id(), frame.is_remote_frame(), frame.data(), now_us);
+            node.on_frame_with_program(
+                frame.id(),
+                frame.is_remote_frame(),
+                frame.data(),
+                now_us,
+                program,
+            );
             if let Some(st) = self.storage.as_mut().and_then(|s| s.get_mut(i)) {
                 node.service_storage(st);
             }

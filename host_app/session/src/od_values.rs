@@ -117,6 +117,7 @@ pub fn encode_value(entry: &Entry, value: &str) -> Result<Vec<u8>, ValueError> {
     let number = match entry.data_type {
         DataType::Real32 => Number::Real(value.parse::<f32>().map_err(|_| not("a number"))?),
         DataType::VisibleString => return Err(ValueError::ReadOnly { name: entry.name }),
+        DataType::Domain => return Err(ValueError::Domain { name: entry.name }),
         _ => Number::Unsigned(
             value
                 .parse::<u32>()
@@ -134,6 +135,13 @@ pub enum ValueError {
     /// The entry cannot be written over SDO.
     #[error("{name} is read only")]
     ReadOnly {
+        /// The entry's name.
+        name: &'static str,
+    },
+    /// The entry is a DOMAIN: a file's bytes go there by block download,
+    /// not a typed value.
+    #[error("{name} takes a program image by block download, not a typed value")]
+    Domain {
         /// The entry's name.
         name: &'static str,
     },
@@ -169,6 +177,9 @@ pub enum ValueError {
 /// its range. The node would refuse whatever this refuses.
 pub fn check_value(entry: &Entry, text: &str) -> Result<Vec<u8>, ValueError> {
     let text = text.trim();
+    if entry.data_type == DataType::Domain {
+        return Err(ValueError::Domain { name: entry.name });
+    }
     if !entry.access.writable() || entry.data_type == DataType::VisibleString {
         return Err(ValueError::ReadOnly { name: entry.name });
     }

@@ -9,10 +9,17 @@
 //! control cycles leaves the cycles as they were. The GUI's live loop steps
 //! the same [`Transfer`] between cycles instead, without waiting
 //! ([`Session::sdo_send`], [`Session::sdo_poll`]).
+//!
+//! [`block_download`] writes a DOMAIN entry (a program image into 0x1F50)
+//! with a CiA 301 block download: sub-blocks of as many segments as the
+//! node asks for, each sent without waiting ([`Session::sdo_send_burst`])
+//! and acknowledged once; a short acknowledgement (segments lost on the
+//! bus) makes the client repeat from the first segment the node did not
+//! take, and the end frame carries the CRC of the whole image.
 
 use std::time::Duration;
 
-use pamrig_protocol::sdo::{Expedited, Initiate, SEGMENT_LEN, Segment};
+use pamrig_protocol::sdo::{BlockSegment, Crc16, Expedited, Initiate, SEGMENT_LEN, Segment};
 use pamrig_protocol::{AbortCode, NodeId, SdoFrame, SdoRequest, SdoResponse};
 
 use crate::{Session, SessionError};
@@ -397,4 +404,223 @@ pub fn download(
 ) -> Result<(), SdoError> {
     let (t, first) = Transfer::download(node, index, subindex, data, segmented);
     run(session, t, first).map(|_| ())
+}
+
+/// Sub-blocks in a row that a block download repeats without the node
+/// taking a single segment of them, before it gives up.
+pub const MAX_SUB_BLOCK_RETRIES: u32 = 5;
+
+/// The segments of the sub-block that starts at chunk `next`: at most
+/// `blksize`, numbered from 1, the last chunk of all marked.
+fn sub_block(chunks: &[&[u8]], next: usize, blksize: u8) -> Vec<SdoFrame> {
+    let end = (next + usize::from(blksize)).min(chunks.len());
+    chunks
+        .get(next..end)
+        .unwrap_or_default()
+        .iter()
+        .enumerate()
+        .filter_map(|(i, chunk)| {
+            let seqno = u8::try_from(i + 1).ok()?;
+            let last = next + i + 1 == chunks.len();
+            BlockSegment::new(seqno, last, chunk).map(|s| SdoFrame(s.to_bytes()))
+        })
+        .collect()
+}
+
+/// Writes `data` to the DOMAIN entry `index`:`subindex` of `node` by a
+/// CiA 301 block download with CRC (a program image into 0x1F50:1).
+/// `progress(sent, total)` is called with the bytes the node has
+/// acknowledged after every sub-block, and at the end. A short
+/// acknowledgement repeats the rest of the sub-block; a node that takes
+/// nothing of [`MAX_SUB_BLOCK_RETRIES`] sub-blocks in a row, or answers
+/// nothing within [`RESPONSE_TIMEOUT`], ends the transfer with an abort.
+pub fn block_download(
+    session: &mut Session,
+    node: NodeId,
+    index: u16,
+    subindex: u8,
+    data: &[u8],
+    mut progress: impl FnMut(usize, usize),
+) -> Result<(), SdoError> {
+    let total = data.len();
+    let error_abort = |session: &mut Session, code: AbortCode| {
+        let abort = SdoRequest::Abort {
+            index,
+            subindex,
+            code,
+        };
+        // No response comes to an abort; an interface's error is the one
+        // already being reported.
+        let _ = session.sdo_exchange(node, SdoFrame::from(abort), Duration::ZERO);
+    };
+    let timeout = |session: &mut Session| {
+        error_abort(session, AbortCode::TIMEOUT);
+        SdoError::Timeout {
+            node,
+            index,
+            subindex,
+            timeout_ms: RESPONSE_TIMEOUT.as_millis(),
+        }
+    };
+    let unexpected = |session: &mut Session, code: AbortCode, what: String| {
+        error_abort(session, code);
+        SdoError::Protocol {
+            node,
+            index,
+            subindex,
+            response: what,
+        }
+    };
+    let aborted = |code| SdoError::Abort {
+        node,
+        index,
+        subindex,
+        code,
+    };
+    let size = u32::try_from(total).map_err(|_| SdoError::Protocol {
+        node,
+        index,
+        subindex,
+        response: format!("{total} bytes do not fit a block download's 32-bit size"),
+    })?;
+    let initiate = SdoRequest::InitiateBlockDownload {
+        index,
+        subindex,
+        crc: true,
+        size: Some(size),
+    };
+    let reply = session.sdo_exchange(node, SdoFrame::from(initiate), RESPONSE_TIMEOUT)?;
+    let Some(frame) = reply else {
+        return Err(timeout(session));
+    };
+    let mut blksize = match SdoResponse::from_bytes(&frame.0) {
+        Ok(SdoResponse::InitiateBlockDownload {
+            index: i,
+            subindex: s,
+            blksize,
+            ..
+        }) if (i, s) == (index, subindex) => blksize,
+        Ok(SdoResponse::Abort { code, .. }) => return Err(aborted(code)),
+        Ok(other) => {
+            return Err(unexpected(
+                session,
+                AbortCode::COMMAND_INVALID,
+                format!("{other:?}"),
+            ));
+        }
+        Err(e) => {
+            return Err(unexpected(
+                session,
+                AbortCode::INVALID_BLOCK_SIZE,
+                e.to_string(),
+            ));
+        }
+    };
+    let chunks: Vec<&[u8]> = if data.is_empty() {
+        vec![&[]]
+    } else {
+        data.chunks(SEGMENT_LEN).collect()
+    };
+    let mut next = 0;
+    let mut fruitless = 0;
+    while next < chunks.len() {
+        let frames = sub_block(&chunks, next, blksize);
+        let reply = session.sdo_send_burst(node, &frames, RESPONSE_TIMEOUT)?;
+        let Some(frame) = reply else {
+            return Err(timeout(session));
+        };
+        match SdoResponse::from_bytes(&frame.0) {
+            Ok(SdoResponse::BlockAck { ackseq, blksize: b })
+                if usize::from(ackseq) <= frames.len() =>
+            {
+                if ackseq == 0 {
+                    fruitless += 1;
+                    if fruitless >= MAX_SUB_BLOCK_RETRIES {
+                        return Err(unexpected(
+                            session,
+                            AbortCode::GENERAL,
+                            format!("{fruitless} sub-blocks in a row acknowledged with none taken"),
+                        ));
+                    }
+                } else {
+                    fruitless = 0;
+                }
+                next += usize::from(ackseq);
+                blksize = b;
+                progress((next * SEGMENT_LEN).min(total), total);
+            }
+            Ok(SdoResponse::BlockAck { ackseq, .. }) => {
+                return Err(unexpected(
+                    session,
+                    AbortCode::INVALID_SEQUENCE,
+                    format!(
+                        "acknowledgement of segment {ackseq} of a sub-block of {}",
+                        frames.len()
+                    ),
+                ));
+            }
+            Ok(SdoResponse::Abort { code, .. }) => return Err(aborted(code)),
+            Ok(other) => {
+                return Err(unexpected(
+                    session,
+                    AbortCode::COMMAND_INVALID,
+                    format!("{other:?}"),
+                ));
+            }
+            Err(e) => {
+                return Err(unexpected(
+                    session,
+                    AbortCode::COMMAND_INVALID,
+                    e.to_string(),
+                ));
+            }
+        }
+    }
+    let last_len = chunks.last().map_or(0, |c| c.len());
+    let end = SdoRequest::EndBlockDownload {
+        unused: (SEGMENT_LEN - last_len) as u8,
+        crc: Crc16::of(data),
+    };
+    let reply = session.sdo_exchange(node, SdoFrame::from(end), RESPONSE_TIMEOUT)?;
+    let Some(frame) = reply else {
+        return Err(timeout(session));
+    };
+    match SdoResponse::from_bytes(&frame.0) {
+        Ok(SdoResponse::EndBlockDownload) => {
+            progress(total, total);
+            Ok(())
+        }
+        Ok(SdoResponse::Abort { code, .. }) => Err(aborted(code)),
+        Ok(other) => Err(unexpected(
+            session,
+            AbortCode::COMMAND_INVALID,
+            format!("{other:?}"),
+        )),
+        Err(e) => Err(unexpected(
+            session,
+            AbortCode::COMMAND_INVALID,
+            e.to_string(),
+        )),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sub_blocks_number_their_segments_from_one_and_mark_the_last_of_all() {
+        let data: Vec<u8> = (0..30).collect();
+        let chunks: Vec<&[u8]> = data.chunks(7).collect();
+        let b = sub_block(&chunks, 0, 3);
+        assert_eq!(b.len(), 3);
+        assert_eq!(b[0].0, [0x01, 0, 1, 2, 3, 4, 5, 6]);
+        assert_eq!(b[2].0[0], 0x03);
+        // A repeat from the third chunk with room for all: the last of
+        // the five chunks (two bytes) carries the flag.
+        let b = sub_block(&chunks, 2, 127);
+        assert_eq!(b.len(), 3);
+        assert_eq!(b[0].0, [0x01, 14, 15, 16, 17, 18, 19, 20]);
+        assert_eq!(b[2].0, [0x83, 28, 29, 0, 0, 0, 0, 0]);
+    }
 }

@@ -883,6 +883,49 @@ impl Session {
         Ok(None)
     }
 
+    /// Sends SDO request frames to `node` one after another without
+    /// waiting (the segments of a sub-block), then waits up to `timeout`
+    /// for the node's first response. Further responses of the node that
+    /// have come by then are dropped: after an abort, the segments still
+    /// on their way draw "command invalid" aborts of a server no longer
+    /// in the transfer. Every other frame is handled as in a cycle.
+    pub fn sdo_send_burst(
+        &mut self,
+        node: NodeId,
+        requests: &[SdoFrame],
+        timeout: Duration,
+    ) -> Result<Option<SdoFrame>, SessionError> {
+        for r in requests {
+            self.send(Message::SdoRequest(node, *r))?;
+        }
+        self.link.settle()?;
+        let deadline = Instant::now() + timeout;
+        let mut fresh = [false; 3];
+        let mut first = None;
+        loop {
+            let wait = if first.is_some() {
+                None
+            } else {
+                Some(deadline)
+            };
+            let Some((t, frame)) = self.link.recv(wait)? else {
+                return Ok(first);
+            };
+            if !matches!(frame, CanAnyFrame::Error(_))
+                && let Ok(Message::SdoResponse(n, response)) = Message::decode(&frame)
+                && n == node
+            {
+                self.stats.frames_rx += 1;
+                if let Some(tap) = &mut self.tap {
+                    tap(Direction::Rx, t, &frame);
+                }
+                first.get_or_insert(response);
+                continue;
+            }
+            self.handle(t, &frame, &mut fresh);
+        }
+    }
+
     /// Sends one SDO request to `node` without waiting for its response:
     /// the response is taken by [`sdo_poll`](Self::sdo_poll), or, if it
     /// comes later, by a cycle that keeps it for the next poll. Responses
