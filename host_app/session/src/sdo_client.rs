@@ -607,6 +607,175 @@ pub fn block_download(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::{Link, Supervision};
+    use pamrig_protocol::Message;
+    use pamrig_sim::transport::TransportError;
+    use socketcan::{CanAnyFrame, CanFrame};
+    use std::collections::VecDeque;
+    use std::time::Instant;
+
+    /// Decides whether segment frame `count` (1-based, repeats counted),
+    /// numbered `seqno` in its sub-block, is lost on the bus.
+    type Loss = Box<dyn FnMut(usize, u8) -> bool + Send>;
+
+    /// A scripted block download server on the far side of a link: sub-blocks
+    /// of four segments, the CRC checked, segments lost as `lose` says.
+    struct ScriptedServer {
+        lose: Loss,
+        rx: VecDeque<(f64, CanAnyFrame)>,
+        in_block: bool,
+        ackseq: u8,
+        segments: usize,
+        data: Vec<u8>,
+        held: Option<[u8; 7]>,
+        received: std::sync::Arc<std::sync::Mutex<Option<Vec<u8>>>>,
+    }
+
+    impl ScriptedServer {
+        fn answer(&mut self, r: SdoResponse) {
+            let node = NodeId::new(1).unwrap();
+            let m = Message::SdoResponse(node, SdoFrame::from(r));
+            if let Ok(e) = m.encode::<CanFrame>() {
+                self.rx.push_back((0.0, CanAnyFrame::from(e.frame)));
+            }
+        }
+    }
+
+    impl Link for ScriptedServer {
+        fn describe(&self) -> String {
+            "scripted".to_owned()
+        }
+        fn iface(&self) -> &str {
+            "scripted"
+        }
+        fn time_s(&self) -> f64 {
+            0.0
+        }
+        fn send(&mut self, frame: &CanAnyFrame) -> Result<(), TransportError> {
+            let Ok(Message::SdoRequest(_, f)) = Message::decode(frame) else {
+                return Ok(());
+            };
+            if self.in_block && f.0[0] != 0x80 {
+                self.segments += 1;
+                let Ok(seg) = BlockSegment::from_bytes(&f.0) else {
+                    return Ok(());
+                };
+                if (self.lose)(self.segments, seg.seqno) {
+                    return Ok(());
+                }
+                let in_order = seg.seqno == self.ackseq + 1;
+                if in_order {
+                    self.ackseq = seg.seqno;
+                    if seg.last {
+                        self.held = Some(seg.bytes);
+                    } else {
+                        self.data.extend_from_slice(&seg.bytes);
+                    }
+                }
+                if seg.seqno == 4 || seg.last {
+                    let ackseq = self.ackseq;
+                    self.answer(SdoResponse::BlockAck { ackseq, blksize: 4 });
+                    self.ackseq = 0;
+                    self.in_block = !(in_order && seg.last);
+                }
+                return Ok(());
+            }
+            match SdoRequest::from_bytes(&f.0) {
+                Ok(SdoRequest::InitiateBlockDownload {
+                    index, subindex, ..
+                }) => {
+                    self.in_block = true;
+                    self.answer(SdoResponse::InitiateBlockDownload {
+                        index,
+                        subindex,
+                        crc: true,
+                        blksize: 4,
+                    });
+                }
+                Ok(SdoRequest::EndBlockDownload { unused, crc }) => {
+                    let held = self.held.unwrap_or_default();
+                    self.data
+                        .extend_from_slice(&held[..7 - usize::from(unused)]);
+                    if crc == Crc16::of(&self.data) {
+                        *self.received.lock().unwrap() = Some(self.data.clone());
+                        self.answer(SdoResponse::EndBlockDownload);
+                    } else {
+                        self.answer(SdoResponse::Abort {
+                            index: 0x1F50,
+                            subindex: 1,
+                            code: AbortCode::CRC,
+                        });
+                    }
+                }
+                _ => self.in_block = false,
+            }
+            Ok(())
+        }
+        fn settle(&mut self) -> Result<(), TransportError> {
+            Ok(())
+        }
+        fn recv(
+            &mut self,
+            _deadline: Option<Instant>,
+        ) -> Result<Option<(f64, CanAnyFrame)>, TransportError> {
+            Ok(self.rx.pop_front())
+        }
+        fn sample_deadline(&self) -> Option<Instant> {
+            None
+        }
+        fn pace(&mut self) -> Option<pamrig_timing::pacing::Release> {
+            None
+        }
+    }
+
+    type Received = std::sync::Arc<std::sync::Mutex<Option<Vec<u8>>>>;
+
+    fn scripted(lose: Loss) -> (Session, Received) {
+        let received = Received::default();
+        let server = ScriptedServer {
+            lose,
+            rx: VecDeque::new(),
+            in_block: false,
+            ackseq: 0,
+            segments: 0,
+            data: Vec::new(),
+            held: None,
+            received: received.clone(),
+        };
+        (
+            Session::new(Box::new(server), Supervision::default()),
+            received,
+        )
+    }
+
+    #[test]
+    fn a_short_acknowledgement_makes_the_client_repeat_the_rest_of_the_sub_block() {
+        // 60 bytes: 9 segments, sub-blocks of 4. The second segment is
+        // lost: the first sub-block is acknowledged up to 1, the client
+        // sends chunks 2-5 again as a new sub-block, then 6-9.
+        let (mut s, received) = scripted(Box::new(|count, _| count == 2));
+        let data: Vec<u8> = (0..60).collect();
+        let mut calls = Vec::new();
+        let node = NodeId::new(1).unwrap();
+        block_download(&mut s, node, 0x1F50, 1, &data, |a, b| calls.push((a, b))).unwrap();
+        assert_eq!(received.lock().unwrap().as_deref(), Some(&data[..]));
+        assert_eq!(calls, vec![(7, 60), (35, 60), (60, 60), (60, 60)]);
+        // Initiate, 12 segments, end.
+        assert_eq!(s.stats().frames_tx, 14);
+    }
+
+    #[test]
+    fn a_node_that_takes_nothing_of_sub_block_after_sub_block_is_given_up() {
+        let (mut s, _) = scripted(Box::new(|_, seqno| seqno == 1));
+        let node = NodeId::new(1).unwrap();
+        let e = block_download(&mut s, node, 0x1F50, 1, &[0; 100], |_, _| {}).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "node 1, 1F50:1: unexpected SDO response 5 sub-blocks in a row acknowledged with none taken"
+        );
+        // Initiate, five sub-blocks of four, and the client's abort.
+        assert_eq!(s.stats().frames_tx, 1 + 5 * 4 + 1);
+    }
 
     #[test]
     fn sub_blocks_number_their_segments_from_one_and_mark_the_last_of_all() {
