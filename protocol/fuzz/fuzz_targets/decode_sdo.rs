@@ -1,9 +1,11 @@
-//! Fuzz the SDO codec: any 8 bytes as a request and as a response.
+//! Fuzz the SDO codec: any 8 bytes as a request, as a response and as a
+//! block download segment.
 //!
 //! A frame that reads must write back to bytes that read the same.
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
+use pamrig_protocol::sdo::BlockSegment;
 use pamrig_protocol::{SdoRequest, SdoResponse};
 
 fuzz_target!(|input: &[u8]| {
@@ -15,5 +17,8 @@ fuzz_target!(|input: &[u8]| {
     }
     if let Ok(response) = SdoResponse::from_bytes(bytes) {
         assert_eq!(SdoResponse::from_bytes(&response.to_bytes()), Ok(response));
+    }
+    if let Ok(segment) = BlockSegment::from_bytes(bytes) {
+        assert_eq!(&segment.to_bytes(), bytes);
     }
 });
