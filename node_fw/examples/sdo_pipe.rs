@@ -50,7 +50,11 @@ fn main() -> std::io::Result<()> {
         }
     }
     match store.image() {
-        Some(image) => eprintln!("image {} bytes, CRC-16 0x{:04X}", image.len(), Crc16::of(image)),
+        Some(image) => eprintln!(
+            "image {} bytes, CRC-16 0x{:04X}",
+            image.len(),
+            Crc16::of(image)
+        ),
         None => eprintln!("no complete image"),
     }
     Ok(())
