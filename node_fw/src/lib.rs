@@ -17,6 +17,7 @@ pub mod lss;
 pub mod nmt;
 pub mod node;
 pub mod pressure_loop;
+pub mod program;
 pub mod pwm;
 #[cfg(feature = "replay")]
 pub mod replay;

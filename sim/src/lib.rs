@@ -24,6 +24,7 @@ pub mod node_storage;
 pub mod oversampling;
 pub mod params;
 pub mod plant;
+pub mod program_store;
 pub mod rig;
 pub mod sensors;
 pub mod spread;

@@ -9,10 +9,17 @@
 //! control cycles leaves the cycles as they were. The GUI's live loop steps
 //! the same [`Transfer`] between cycles instead, without waiting
 //! ([`Session::sdo_send`], [`Session::sdo_poll`]).
+//!
+//! [`block_download`] writes a DOMAIN entry (a program image into 0x1F50)
+//! with a CiA 301 block download: sub-blocks of as many segments as the
+//! node asks for, each sent without waiting ([`Session::sdo_send_burst`])
+//! and acknowledged once; a short acknowledgement (segments lost on the
+//! bus) makes the client repeat from the first segment the node did not
+//! take, and the end frame carries the CRC of the whole image.
 
 use std::time::Duration;
 
-use pamrig_protocol::sdo::{Expedited, Initiate, SEGMENT_LEN, Segment};
+use pamrig_protocol::sdo::{BlockSegment, Crc16, Expedited, Initiate, SEGMENT_LEN, Segment};
 use pamrig_protocol::{AbortCode, NodeId, SdoFrame, SdoRequest, SdoResponse};
 
 use crate::{Session, SessionError};
@@ -397,4 +404,392 @@ pub fn download(
 ) -> Result<(), SdoError> {
     let (t, first) = Transfer::download(node, index, subindex, data, segmented);
     run(session, t, first).map(|_| ())
+}
+
+/// Sub-blocks in a row that a block download repeats without the node
+/// taking a single segment of them, before it gives up.
+pub const MAX_SUB_BLOCK_RETRIES: u32 = 5;
+
+/// The segments of the sub-block that starts at chunk `next`: at most
+/// `blksize`, numbered from 1, the last chunk of all marked.
+fn sub_block(chunks: &[&[u8]], next: usize, blksize: u8) -> Vec<SdoFrame> {
+    let end = (next + usize::from(blksize)).min(chunks.len());
+    chunks
+        .get(next..end)
+        .unwrap_or_default()
+        .iter()
+        .enumerate()
+        .filter_map(|(i, chunk)| {
+            let seqno = u8::try_from(i + 1).ok()?;
+            let last = next + i + 1 == chunks.len();
+            BlockSegment::new(seqno, last, chunk).map(|s| SdoFrame(s.to_bytes()))
+        })
+        .collect()
+}
+
+/// Writes `data` to the DOMAIN entry `index`:`subindex` of `node` by a
+/// CiA 301 block download with CRC (a program image into 0x1F50:1).
+/// `progress(sent, total)` is called with the bytes the node has
+/// acknowledged after every sub-block, and at the end. A short
+/// acknowledgement repeats the rest of the sub-block; a node that takes
+/// nothing of [`MAX_SUB_BLOCK_RETRIES`] sub-blocks in a row, or answers
+/// nothing within [`RESPONSE_TIMEOUT`], ends the transfer with an abort.
+pub fn block_download(
+    session: &mut Session,
+    node: NodeId,
+    index: u16,
+    subindex: u8,
+    data: &[u8],
+    mut progress: impl FnMut(usize, usize),
+) -> Result<(), SdoError> {
+    let total = data.len();
+    let error_abort = |session: &mut Session, code: AbortCode| {
+        let abort = SdoRequest::Abort {
+            index,
+            subindex,
+            code,
+        };
+        // No response comes to an abort; an interface's error is the one
+        // already being reported.
+        let _ = session.sdo_exchange(node, SdoFrame::from(abort), Duration::ZERO);
+    };
+    let timeout = |session: &mut Session| {
+        error_abort(session, AbortCode::TIMEOUT);
+        SdoError::Timeout {
+            node,
+            index,
+            subindex,
+            timeout_ms: RESPONSE_TIMEOUT.as_millis(),
+        }
+    };
+    let unexpected = |session: &mut Session, code: AbortCode, what: String| {
+        error_abort(session, code);
+        SdoError::Protocol {
+            node,
+            index,
+            subindex,
+            response: what,
+        }
+    };
+    let aborted = |code| SdoError::Abort {
+        node,
+        index,
+        subindex,
+        code,
+    };
+    let size = u32::try_from(total).map_err(|_| SdoError::Protocol {
+        node,
+        index,
+        subindex,
+        response: format!("{total} bytes do not fit a block download's 32-bit size"),
+    })?;
+    let initiate = SdoRequest::InitiateBlockDownload {
+        index,
+        subindex,
+        crc: true,
+        size: Some(size),
+    };
+    let reply = session.sdo_exchange(node, SdoFrame::from(initiate), RESPONSE_TIMEOUT)?;
+    let Some(frame) = reply else {
+        return Err(timeout(session));
+    };
+    let mut blksize = match SdoResponse::from_bytes(&frame.0) {
+        Ok(SdoResponse::InitiateBlockDownload {
+            index: i,
+            subindex: s,
+            blksize,
+            ..
+        }) if (i, s) == (index, subindex) => blksize,
+        Ok(SdoResponse::Abort { code, .. }) => return Err(aborted(code)),
+        Ok(other) => {
+            return Err(unexpected(
+                session,
+                AbortCode::COMMAND_INVALID,
+                format!("{other:?}"),
+            ));
+        }
+        Err(e) => {
+            return Err(unexpected(
+                session,
+                AbortCode::INVALID_BLOCK_SIZE,
+                e.to_string(),
+            ));
+        }
+    };
+    let chunks: Vec<&[u8]> = if data.is_empty() {
+        vec![&[]]
+    } else {
+        data.chunks(SEGMENT_LEN).collect()
+    };
+    let mut next = 0;
+    let mut fruitless = 0;
+    while next < chunks.len() {
+        let frames = sub_block(&chunks, next, blksize);
+        let reply = session.sdo_send_burst(node, &frames, RESPONSE_TIMEOUT)?;
+        let Some(frame) = reply else {
+            return Err(timeout(session));
+        };
+        match SdoResponse::from_bytes(&frame.0) {
+            Ok(SdoResponse::BlockAck { ackseq, blksize: b })
+                if usize::from(ackseq) <= frames.len() =>
+            {
+                if ackseq == 0 {
+                    fruitless += 1;
+                    if fruitless >= MAX_SUB_BLOCK_RETRIES {
+                        return Err(unexpected(
+                            session,
+                            AbortCode::GENERAL,
+                            format!("{fruitless} sub-blocks in a row acknowledged with none taken"),
+                        ));
+                    }
+                } else {
+                    fruitless = 0;
+                }
+                next += usize::from(ackseq);
+                blksize = b;
+                progress((next * SEGMENT_LEN).min(total), total);
+            }
+            Ok(SdoResponse::BlockAck { ackseq, .. }) => {
+                return Err(unexpected(
+                    session,
+                    AbortCode::INVALID_SEQUENCE,
+                    format!(
+                        "acknowledgement of segment {ackseq} of a sub-block of {}",
+                        frames.len()
+                    ),
+                ));
+            }
+            Ok(SdoResponse::Abort { code, .. }) => return Err(aborted(code)),
+            Ok(other) => {
+                return Err(unexpected(
+                    session,
+                    AbortCode::COMMAND_INVALID,
+                    format!("{other:?}"),
+                ));
+            }
+            Err(e) => {
+                return Err(unexpected(
+                    session,
+                    AbortCode::COMMAND_INVALID,
+                    e.to_string(),
+                ));
+            }
+        }
+    }
+    let last_len = chunks.last().map_or(0, |c| c.len());
+    let end = SdoRequest::EndBlockDownload {
+        unused: (SEGMENT_LEN - last_len) as u8,
+        crc: Crc16::of(data),
+    };
+    let reply = session.sdo_exchange(node, SdoFrame::from(end), RESPONSE_TIMEOUT)?;
+    let Some(frame) = reply else {
+        return Err(timeout(session));
+    };
+    match SdoResponse::from_bytes(&frame.0) {
+        Ok(SdoResponse::EndBlockDownload) => {
+            progress(total, total);
+            Ok(())
+        }
+        Ok(SdoResponse::Abort { code, .. }) => Err(aborted(code)),
+        Ok(other) => Err(unexpected(
+            session,
+            AbortCode::COMMAND_INVALID,
+            format!("{other:?}"),
+        )),
+        Err(e) => Err(unexpected(
+            session,
+            AbortCode::COMMAND_INVALID,
+            e.to_string(),
+        )),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{Link, Supervision};
+    use pamrig_protocol::Message;
+    use pamrig_sim::transport::TransportError;
+    use socketcan::{CanAnyFrame, CanFrame};
+    use std::collections::VecDeque;
+    use std::time::Instant;
+
+    /// Decides whether segment frame `count` (1-based, repeats counted),
+    /// numbered `seqno` in its sub-block, is lost on the bus.
+    type Loss = Box<dyn FnMut(usize, u8) -> bool + Send>;
+
+    /// A scripted block download server on the far side of a link: sub-blocks
+    /// of four segments, the CRC checked, segments lost as `lose` says.
+    struct ScriptedServer {
+        lose: Loss,
+        rx: VecDeque<(f64, CanAnyFrame)>,
+        in_block: bool,
+        ackseq: u8,
+        segments: usize,
+        data: Vec<u8>,
+        held: Option<[u8; 7]>,
+        received: std::sync::Arc<std::sync::Mutex<Option<Vec<u8>>>>,
+    }
+
+    impl ScriptedServer {
+        fn answer(&mut self, r: SdoResponse) {
+            let node = NodeId::new(1).unwrap();
+            let m = Message::SdoResponse(node, SdoFrame::from(r));
+            if let Ok(e) = m.encode::<CanFrame>() {
+                self.rx.push_back((0.0, CanAnyFrame::from(e.frame)));
+            }
+        }
+    }
+
+    impl Link for ScriptedServer {
+        fn describe(&self) -> String {
+            "scripted".to_owned()
+        }
+        fn iface(&self) -> &str {
+            "scripted"
+        }
+        fn time_s(&self) -> f64 {
+            0.0
+        }
+        fn send(&mut self, frame: &CanAnyFrame) -> Result<(), TransportError> {
+            let Ok(Message::SdoRequest(_, f)) = Message::decode(frame) else {
+                return Ok(());
+            };
+            if self.in_block && f.0[0] != 0x80 {
+                self.segments += 1;
+                let Ok(seg) = BlockSegment::from_bytes(&f.0) else {
+                    return Ok(());
+                };
+                if (self.lose)(self.segments, seg.seqno) {
+                    return Ok(());
+                }
+                let in_order = seg.seqno == self.ackseq + 1;
+                if in_order {
+                    self.ackseq = seg.seqno;
+                    if seg.last {
+                        self.held = Some(seg.bytes);
+                    } else {
+                        self.data.extend_from_slice(&seg.bytes);
+                    }
+                }
+                if seg.seqno == 4 || seg.last {
+                    let ackseq = self.ackseq;
+                    self.answer(SdoResponse::BlockAck { ackseq, blksize: 4 });
+                    self.ackseq = 0;
+                    self.in_block = !(in_order && seg.last);
+                }
+                return Ok(());
+            }
+            match SdoRequest::from_bytes(&f.0) {
+                Ok(SdoRequest::InitiateBlockDownload {
+                    index, subindex, ..
+                }) => {
+                    self.in_block = true;
+                    self.answer(SdoResponse::InitiateBlockDownload {
+                        index,
+                        subindex,
+                        crc: true,
+                        blksize: 4,
+                    });
+                }
+                Ok(SdoRequest::EndBlockDownload { unused, crc }) => {
+                    let held = self.held.unwrap_or_default();
+                    self.data
+                        .extend_from_slice(&held[..7 - usize::from(unused)]);
+                    if crc == Crc16::of(&self.data) {
+                        *self.received.lock().unwrap() = Some(self.data.clone());
+                        self.answer(SdoResponse::EndBlockDownload);
+                    } else {
+                        self.answer(SdoResponse::Abort {
+                            index: 0x1F50,
+                            subindex: 1,
+                            code: AbortCode::CRC,
+                        });
+                    }
+                }
+                _ => self.in_block = false,
+            }
+            Ok(())
+        }
+        fn settle(&mut self) -> Result<(), TransportError> {
+            Ok(())
+        }
+        fn recv(
+            &mut self,
+            _deadline: Option<Instant>,
+        ) -> Result<Option<(f64, CanAnyFrame)>, TransportError> {
+            Ok(self.rx.pop_front())
+        }
+        fn sample_deadline(&self) -> Option<Instant> {
+            None
+        }
+        fn pace(&mut self) -> Option<pamrig_timing::pacing::Release> {
+            None
+        }
+    }
+
+    type Received = std::sync::Arc<std::sync::Mutex<Option<Vec<u8>>>>;
+
+    fn scripted(lose: Loss) -> (Session, Received) {
+        let received = Received::default();
+        let server = ScriptedServer {
+            lose,
+            rx: VecDeque::new(),
+            in_block: false,
+            ackseq: 0,
+            segments: 0,
+            data: Vec::new(),
+            held: None,
+            received: received.clone(),
+        };
+        (
+            Session::new(Box::new(server), Supervision::default()),
+            received,
+        )
+    }
+
+    #[test]
+    fn a_short_acknowledgement_makes_the_client_repeat_the_rest_of_the_sub_block() {
+        // 60 bytes: 9 segments, sub-blocks of 4. The second segment is
+        // lost: the first sub-block is acknowledged up to 1, the client
+        // sends chunks 2-5 again as a new sub-block, then 6-9.
+        let (mut s, received) = scripted(Box::new(|count, _| count == 2));
+        let data: Vec<u8> = (0..60).collect();
+        let mut calls = Vec::new();
+        let node = NodeId::new(1).unwrap();
+        block_download(&mut s, node, 0x1F50, 1, &data, |a, b| calls.push((a, b))).unwrap();
+        assert_eq!(received.lock().unwrap().as_deref(), Some(&data[..]));
+        assert_eq!(calls, vec![(7, 60), (35, 60), (60, 60), (60, 60)]);
+        // Initiate, 12 segments, end.
+        assert_eq!(s.stats().frames_tx, 14);
+    }
+
+    #[test]
+    fn a_node_that_takes_nothing_of_sub_block_after_sub_block_is_given_up() {
+        let (mut s, _) = scripted(Box::new(|_, seqno| seqno == 1));
+        let node = NodeId::new(1).unwrap();
+        let e = block_download(&mut s, node, 0x1F50, 1, &[0; 100], |_, _| {}).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "node 1, 1F50:1: unexpected SDO response 5 sub-blocks in a row acknowledged with none taken"
+        );
+        // Initiate, five sub-blocks of four, and the client's abort.
+        assert_eq!(s.stats().frames_tx, 1 + 5 * 4 + 1);
+    }
+
+    #[test]
+    fn sub_blocks_number_their_segments_from_one_and_mark_the_last_of_all() {
+        let data: Vec<u8> = (0..30).collect();
+        let chunks: Vec<&[u8]> = data.chunks(7).collect();
+        let b = sub_block(&chunks, 0, 3);
+        assert_eq!(b.len(), 3);
+        assert_eq!(b[0].0, [0x01, 0, 1, 2, 3, 4, 5, 6]);
+        assert_eq!(b[2].0[0], 0x03);
+        // A repeat from the third chunk with room for all: the last of
+        // the five chunks (two bytes) carries the flag.
+        let b = sub_block(&chunks, 2, 127);
+        assert_eq!(b.len(), 3);
+        assert_eq!(b[0].0, [0x01, 14, 15, 16, 17, 18, 19, 20]);
+        assert_eq!(b[2].0, [0x83, 28, 29, 0, 0, 0, 0, 0]);
+    }
 }
