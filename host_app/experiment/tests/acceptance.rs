@@ -394,15 +394,19 @@ const REALISTIC: [&str; 3] = ["realistic", "realistic_b", "realistic_mhe4"];
 /// self (γ = 0) on L2[e], both axes (measured 5–39 % lower).
 ///
 /// Not met, held near the measured level so that a regression fails: the paper's L2[e] ≤
-/// (0.0514, 0.0842)° (measured (0.103, 0.132)°, (0.107, 0.109)°, (0.091, 0.147)°), e_M and e_F;
+/// (0.0514, 0.0842)° (measured (0.086, 0.159)°, (0.099, 0.133)°, (0.096, 0.137)°), e_M and e_F;
 /// DIARC beating DARC (DIARC/DARC 0.91–1.47 against the paper's 0.56, 0.43).
 #[test]
 fn on_the_realistic_plants_after_calibration() {
-    // Measured L2[e] of calibrated DIARC, degrees, per plant.
-    let measured = [[0.1025, 0.1316], [0.1067, 0.1085], [0.0911, 0.1468]];
+    // Measured L2[e] of calibrated DIARC, degrees, per plant, since the
+    // oversampled readings are drawn from their distribution (before:
+    // (0.1025, 0.1316), (0.1067, 0.1085), (0.0911, 0.1468): another noise
+    // realisation of the same statistics; the seed alone moves θy by 13 %).
+    let measured = [[0.0858, 0.1586], [0.0986, 0.1333], [0.0963, 0.1373]];
     for (name, level) in REALISTIC.into_iter().zip(measured) {
         let s = spec_calibrated(paper_sine(15.0), name, 60.0);
         let diarc = run(&s).indexes;
+        eprintln!("{name}: calibrated DIARC L2[e] {:?}°", diarc.l2_e_deg);
         below(
             &format!("{name} calibrated DIARC L2[e] (1.15 x measured)"),
             diarc.l2_e_deg,
