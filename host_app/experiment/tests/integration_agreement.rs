@@ -16,7 +16,7 @@ use pamrig_control::trajectory::Trajectory;
 use pamrig_experiment::runner::{RunSpec, run_on};
 use pamrig_session::BuiltinRig;
 use pamrig_sim::PlantFile;
-use pamrig_sim::params::Method;
+use pamrig_sim::params::{Method, Oversampling};
 
 /// The Table I indexes of DIARC on the paper's sine on the named plant
 /// integrated by `method`, and the plant's integration steps.
@@ -27,6 +27,12 @@ fn indexes(name: &str, method: Method, seconds: f64) -> (Indexes, u64) {
     );
     let mut plant = PlantFile::load(std::path::Path::new(&path)).unwrap();
     plant.truth.integration.method = method;
+    // Each conversion drawn on its own, so both runs draw the same noise:
+    // a reading drawn from its distribution takes a number of random
+    // numbers that depends on the value read, and the two runs' streams
+    // would part at their first different reading (another noise
+    // realisation moves e_F by more than the integrator does).
+    plant.truth.sensors.oversampling = Oversampling::Conversions;
     let spec = RunSpec::paper(
         ControllerKind::Diarc,
         Trajectory::paper_sine(),
