@@ -23,6 +23,7 @@ pub mod pwm;
 pub mod replay;
 pub mod sdo_server;
 pub mod storage;
+pub mod update;
 pub mod watchdog;
 
 /// The wire protocol version this firmware speaks.

@@ -1,0 +1,649 @@
+//! A signed pamrig image streamed into the update slot of embassy-boot.
+//!
+//! The SDO server hands a program download's bytes over in order
+//! ([`ProgramSink`]); [`ImageWriter`] turns them into the update slot's
+//! contents: the 128-byte image header is collected and checked (magic,
+//! format, board, length) before any flash is touched, then the slot gets
+//! the header's signed first 64 bytes and the payload, a flash page at a
+//! time through embassy-boot's [`BlockingFirmwareUpdater`]. At the end
+//! embassy-boot hashes the slot (SHA-512), which is exactly the digest the
+//! image's ed25519 signature is over ([`pamrig_protocol::image`]), checks
+//! the signature against the public key the firmware carries, and marks
+//! the slot to be swapped in at the next reset.
+//!
+//! [`SlotStore`] is the [`ProgramSink`] a node with flash uses: the board
+//! over its DFU partition, the simulated node over its simulated flash.
+//! Nothing here allocates; the page buffer is `PAGE` bytes.
+
+use embassy_boot::{BlockingFirmwareUpdater, FirmwareUpdaterError, State};
+use embedded_storage::nor_flash::NorFlash;
+use pamrig_protocol::AbortCode;
+use pamrig_protocol::image::{Board, HEADER_LEN, ImageError, ImageHeader, SIGNED_HEADER_LEN};
+
+use crate::program::{ProgramCommand, ProgramSink};
+
+/// Why an update was refused or lost.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum UpdateError {
+    /// The image is malformed, for another board, or its signature does
+    /// not verify.
+    #[error(transparent)]
+    Image(#[from] ImageError),
+    /// Larger than the slot.
+    #[error("a payload of {0} bytes does not fit the update slot")]
+    TooLarge(u32),
+    /// Shorter than the board's code offset: no code in it.
+    #[error("a payload of {0} bytes holds no code for this board")]
+    NoCode(u32),
+    /// More bytes than the header announced.
+    #[error("more bytes than the image's header announced")]
+    Overrun,
+    /// Fewer.
+    #[error("the transfer ended {0} bytes short of the image")]
+    Short(usize),
+    /// The running image is on trial: it must be marked booted before it
+    /// takes another.
+    #[error("the running image is on trial: an update waits until it is marked booted")]
+    OnTrial,
+    /// A write or an erase failed.
+    #[error("the flash failed")]
+    Flash,
+}
+
+impl UpdateError {
+    /// The CiA 301 abort code a program download is refused with.
+    pub const fn abort_code(self) -> AbortCode {
+        match self {
+            // "Data cannot be transferred or stored to the application":
+            // the bytes arrived, the image is not one this node takes.
+            UpdateError::Image(_) | UpdateError::NoCode(_) => AbortCode::CANNOT_STORE,
+            UpdateError::TooLarge(_) | UpdateError::Overrun => AbortCode::OUT_OF_MEMORY,
+            UpdateError::Short(_) => AbortCode::LENGTH_TOO_LOW,
+            UpdateError::OnTrial => AbortCode::DEVICE_STATE,
+            UpdateError::Flash => AbortCode::GENERAL,
+        }
+    }
+}
+
+impl From<FirmwareUpdaterError> for UpdateError {
+    fn from(e: FirmwareUpdaterError) -> Self {
+        match e {
+            FirmwareUpdaterError::Signature(_) => UpdateError::Image(ImageError::Signature),
+            FirmwareUpdaterError::BadState => UpdateError::OnTrial,
+            FirmwareUpdaterError::Flash(_) => UpdateError::Flash,
+        }
+    }
+}
+
+/// Where in its slot a board's code starts, bytes: the signed 64 header
+/// bytes come first, and on a Cortex-M the vector table must sit on a
+/// boundary of its own size rounded up to a power of two (the
+/// STM32G474's 118 vectors: 512 bytes). An image for such a board carries
+/// `code_offset − 64` bytes of 0xFF at the start of its payload, which
+/// `pamrig node sign` adds.
+pub const fn code_offset(board: Board) -> usize {
+    match board {
+        Board::NucleoG474 => 512,
+        Board::Simulated => SIGNED_HEADER_LEN,
+    }
+}
+
+/// An image on its way into the update slot, `PAGE` bytes (the flash's
+/// erase unit) at a time.
+#[derive(Clone, Debug)]
+pub struct ImageWriter<const PAGE: usize> {
+    board: Board,
+    slot_capacity: usize,
+    header_bytes: [u8; HEADER_LEN],
+    header_have: usize,
+    header: Option<ImageHeader>,
+    page: [u8; PAGE],
+    pending: usize,
+    written: usize,
+}
+
+impl<const PAGE: usize> ImageWriter<PAGE> {
+    /// A writer for images of `board` into a slot of `slot_capacity` bytes.
+    pub const fn new(board: Board, slot_capacity: usize) -> Self {
+        Self {
+            board,
+            slot_capacity,
+            header_bytes: [0; HEADER_LEN],
+            header_have: 0,
+            header: None,
+            page: [0xFF; PAGE],
+            pending: 0,
+            written: 0,
+        }
+    }
+
+    /// Forgets what an earlier transfer left.
+    pub fn reset(&mut self) {
+        *self = Self::new(self.board, self.slot_capacity);
+    }
+
+    /// The header, once its 128 bytes have come and passed the checks.
+    pub fn header(&self) -> Option<&ImageHeader> {
+        self.header.as_ref()
+    }
+
+    /// The largest payload the slot takes.
+    pub const fn max_payload(&self) -> usize {
+        self.slot_capacity.saturating_sub(SIGNED_HEADER_LEN)
+    }
+
+    fn slot_len(&self) -> usize {
+        self.header
+            .map_or(0, |h| SIGNED_HEADER_LEN + h.payload_len as usize)
+    }
+
+    /// The next bytes of the image.
+    pub fn write<DFU: NorFlash, STATE: NorFlash>(
+        &mut self,
+        updater: &mut BlockingFirmwareUpdater<'_, DFU, STATE>,
+        mut bytes: &[u8],
+    ) -> Result<(), UpdateError> {
+        if self.header.is_none() {
+            let take = (HEADER_LEN - self.header_have).min(bytes.len());
+            let (head, rest) = bytes.split_at(take);
+            self.header_bytes[self.header_have..self.header_have + take].copy_from_slice(head);
+            self.header_have += take;
+            bytes = rest;
+            if self.header_have < HEADER_LEN {
+                return Ok(());
+            }
+            let header = self.check_header()?;
+            self.header = Some(header);
+            let signed = self.header_bytes;
+            self.push(updater, &signed[..SIGNED_HEADER_LEN])?;
+        }
+        if self.written + self.pending + bytes.len() > self.slot_len() {
+            return Err(UpdateError::Overrun);
+        }
+        self.push(updater, bytes)
+    }
+
+    fn check_header(&self) -> Result<ImageHeader, UpdateError> {
+        let header = ImageHeader::decode(&self.header_bytes)?;
+        if header.board != self.board {
+            return Err(ImageError::WrongBoard {
+                image: header.board.name(),
+                node: self.board.name(),
+            }
+            .into());
+        }
+        if header.payload_len as usize > self.max_payload() {
+            return Err(UpdateError::TooLarge(header.payload_len));
+        }
+        if (header.payload_len as usize) < code_offset(self.board) - SIGNED_HEADER_LEN {
+            return Err(UpdateError::NoCode(header.payload_len));
+        }
+        Ok(header)
+    }
+
+    /// Buffers `bytes`, writing each page as it fills.
+    fn push<DFU: NorFlash, STATE: NorFlash>(
+        &mut self,
+        updater: &mut BlockingFirmwareUpdater<'_, DFU, STATE>,
+        mut bytes: &[u8],
+    ) -> Result<(), UpdateError> {
+        while !bytes.is_empty() {
+            let take = (PAGE - self.pending).min(bytes.len());
+            let (head, rest) = bytes.split_at(take);
+            self.page[self.pending..self.pending + take].copy_from_slice(head);
+            self.pending += take;
+            bytes = rest;
+            if self.pending == PAGE {
+                self.flush(updater)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Writes the buffered bytes, padded with 0xFF to whole flash words.
+    fn flush<DFU: NorFlash, STATE: NorFlash>(
+        &mut self,
+        updater: &mut BlockingFirmwareUpdater<'_, DFU, STATE>,
+    ) -> Result<(), UpdateError> {
+        if self.pending == 0 {
+            return Ok(());
+        }
+        let words = self.pending.div_ceil(DFU::WRITE_SIZE) * DFU::WRITE_SIZE;
+        let chunk = self.page.get(..words.min(PAGE)).ok_or(UpdateError::Flash)?;
+        updater.write_firmware(self.written, chunk)?;
+        self.written += self.pending;
+        self.pending = 0;
+        self.page.fill(0xFF);
+        Ok(())
+    }
+
+    /// The transfer is over: the last bytes go to flash, embassy-boot
+    /// checks the signature over the slot against `public_key` and marks
+    /// the image to be swapped in at the next reset. The image's header
+    /// on success; on an error the slot is not marked and the running
+    /// image stays.
+    pub fn finish<DFU: NorFlash, STATE: NorFlash>(
+        &mut self,
+        updater: &mut BlockingFirmwareUpdater<'_, DFU, STATE>,
+        public_key: &[u8; 32],
+    ) -> Result<ImageHeader, UpdateError> {
+        let Some(header) = self.header else {
+            return Err(UpdateError::Short(HEADER_LEN - self.header_have));
+        };
+        let slot_len = self.slot_len();
+        let have = self.written + self.pending;
+        if have < slot_len {
+            return Err(UpdateError::Short(slot_len - have));
+        }
+        self.flush(updater)?;
+        // The checks above keep the length within the slot, which
+        // embassy-boot asserts.
+        if slot_len > self.slot_capacity {
+            return Err(UpdateError::TooLarge(header.payload_len));
+        }
+        updater.verify_and_mark_updated(public_key, &header.signature, slot_len as u32)?;
+        Ok(header)
+    }
+}
+
+/// Bit 0 of 0x1F57 (flash status): a download is in progress.
+pub const FLASH_STATUS_IN_PROGRESS: u32 = 1;
+/// The CiA 302-3 flash status value of "no valid program" (bits 1..7 = 2).
+const FLASH_STATUS_NO_PROGRAM: u32 = 2 << 1;
+/// ... of "data format error or data CRC error" (bits 1..7 = 5).
+const FLASH_STATUS_FORMAT: u32 = 5 << 1;
+/// ... of "general error".
+const FLASH_STATUS_GENERAL: u32 = 6 << 1;
+
+/// A program store over embassy-boot's update slot: a program download
+/// goes to the slot through an [`ImageWriter`], is verified at its end,
+/// and `Start` (0x1F51 = 1) asks for the reset that swaps it in
+/// ([`SlotStore::take_reset`]). Its software identification (0x1F56) is
+/// given by the running image.
+pub struct SlotStore<'d, DFU: NorFlash, STATE: NorFlash, const PAGE: usize> {
+    updater: BlockingFirmwareUpdater<'d, DFU, STATE>,
+    writer: ImageWriter<PAGE>,
+    public_key: [u8; 32],
+    running_id: u32,
+    ready: Option<ImageHeader>,
+    last_error: Option<UpdateError>,
+    reset_asked: bool,
+}
+
+impl<'d, DFU: NorFlash, STATE: NorFlash, const PAGE: usize> SlotStore<'d, DFU, STATE, PAGE> {
+    /// A store writing images of `board` through `updater` into a slot of
+    /// `slot_capacity` bytes, checking them against `public_key`;
+    /// `running_id` is the running image's identification.
+    pub fn new(
+        updater: BlockingFirmwareUpdater<'d, DFU, STATE>,
+        board: Board,
+        slot_capacity: usize,
+        public_key: [u8; 32],
+        running_id: u32,
+    ) -> Self {
+        Self {
+            updater,
+            writer: ImageWriter::new(board, slot_capacity),
+            public_key,
+            running_id,
+            ready: None,
+            last_error: None,
+            reset_asked: false,
+        }
+    }
+
+    /// The running image marks itself good (the node heard the host):
+    /// no rollback at the next reset. Harmless when it already is.
+    pub fn mark_booted(&mut self) -> Result<(), UpdateError> {
+        if matches!(self.updater.get_state()?, State::Boot) {
+            return Ok(());
+        }
+        self.updater.mark_booted().map_err(UpdateError::from)
+    }
+
+    /// Whether the running image is on trial (not yet marked booted).
+    pub fn on_trial(&mut self) -> Result<bool, UpdateError> {
+        Ok(!matches!(self.updater.get_state()?, State::Boot))
+    }
+
+    /// The image verified and marked for the next reset, if any.
+    pub fn ready(&self) -> Option<&ImageHeader> {
+        self.ready.as_ref()
+    }
+
+    /// Why the last download was refused, once: the node reports it by
+    /// an EMCY.
+    pub fn take_error(&mut self) -> Option<UpdateError> {
+        self.last_error.take()
+    }
+
+    /// Whether `Start` asked for the reset that boots the new image; the
+    /// firmware resets after the SDO answer is out.
+    pub fn take_reset(&mut self) -> bool {
+        core::mem::take(&mut self.reset_asked)
+    }
+
+    fn refuse(&mut self, e: UpdateError) -> AbortCode {
+        self.writer.reset();
+        self.ready = None;
+        self.last_error = Some(e);
+        e.abort_code()
+    }
+}
+
+impl<DFU: NorFlash, STATE: NorFlash, const PAGE: usize> ProgramSink
+    for SlotStore<'_, DFU, STATE, PAGE>
+{
+    fn begin(&mut self, size: Option<u32>) -> Result<(), AbortCode> {
+        self.writer.reset();
+        self.ready = None;
+        if let Some(size) = size {
+            let max = self.writer.max_payload() + HEADER_LEN;
+            if size as usize > max {
+                return Err(self.refuse(UpdateError::TooLarge(size)));
+            }
+        }
+        // An image on trial takes no update: it must be marked booted first.
+        match self.on_trial() {
+            Ok(false) => Ok(()),
+            Ok(true) => Err(self.refuse(UpdateError::OnTrial)),
+            Err(e) => Err(self.refuse(e)),
+        }
+    }
+
+    fn write(&mut self, _offset: u32, bytes: &[u8]) -> Result<(), AbortCode> {
+        self.writer
+            .write(&mut self.updater, bytes)
+            .map_err(|e| self.refuse(e))
+    }
+
+    fn finish(&mut self, _len: u32, crc_ok: bool) -> Result<(), AbortCode> {
+        if !crc_ok {
+            self.writer.reset();
+            return Ok(());
+        }
+        match self.writer.finish(&mut self.updater, &self.public_key) {
+            Ok(header) => {
+                self.ready = Some(header);
+                self.writer.reset();
+                Ok(())
+            }
+            Err(e) => Err(self.refuse(e)),
+        }
+    }
+
+    fn control(&mut self, command: ProgramCommand) -> Result<(), AbortCode> {
+        match command {
+            ProgramCommand::Start | ProgramCommand::Reset if self.ready.is_none() => {
+                Err(AbortCode::DEVICE_STATE)
+            }
+            ProgramCommand::Start | ProgramCommand::Reset => {
+                self.reset_asked = true;
+                Ok(())
+            }
+            ProgramCommand::Stop => Ok(()),
+            ProgramCommand::Clear => {
+                // Nothing marked: the slot's bytes stay until the next
+                // download overwrites them, and nothing boots them.
+                self.writer.reset();
+                self.ready = None;
+                Ok(())
+            }
+        }
+    }
+
+    fn software_id(&self) -> u32 {
+        self.running_id
+    }
+}
+
+impl<DFU: NorFlash, STATE: NorFlash, const PAGE: usize> SlotStore<'_, DFU, STATE, PAGE> {
+    /// 0x1F57 flash status: in progress, no valid program, a format or
+    /// signature error, or a flash error.
+    pub fn flash_status(&self) -> u32 {
+        let mut status = match self.last_error {
+            None => 0,
+            Some(UpdateError::Image(_) | UpdateError::NoCode(_) | UpdateError::Short(_)) => {
+                FLASH_STATUS_FORMAT
+            }
+            Some(UpdateError::TooLarge(_) | UpdateError::Overrun) => FLASH_STATUS_NO_PROGRAM,
+            Some(UpdateError::OnTrial | UpdateError::Flash) => FLASH_STATUS_GENERAL,
+        };
+        if self.writer.header_have > 0 && self.ready.is_none() && self.last_error.is_none() {
+            status |= FLASH_STATUS_IN_PROGRESS;
+        }
+        status
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use core::cell::RefCell;
+
+    use ed25519_dalek::{Signer as _, SigningKey};
+    use embassy_boot::{
+        AlignedBuffer, BlockingFirmwareUpdater, BootLoader, BootLoaderConfig, FirmwareUpdaterConfig,
+    };
+    use embassy_embedded_hal::flash::partition::BlockingPartition;
+    use embassy_sync::blocking_mutex::Mutex;
+    use embassy_sync::blocking_mutex::raw::NoopRawMutex;
+    use embedded_storage::nor_flash::{
+        ErrorType, NorFlash, NorFlashError, NorFlashErrorKind, ReadNorFlash,
+    };
+    use pamrig_protocol::image::{self, Board, ImageHeader};
+
+    use super::*;
+
+    const PAGE: usize = 256;
+    const ACTIVE: usize = 16 * PAGE;
+    const DFU: usize = ACTIVE + PAGE;
+    // embassy-boot keeps 4 words of progress per active page, plus 2.
+    const STATE: usize = 4 * PAGE;
+
+    /// A flash in RAM with `PAGE`-byte pages and 8-byte writes.
+    struct Ram(Vec<u8>);
+
+    #[derive(Debug)]
+    struct Bounds;
+
+    impl NorFlashError for Bounds {
+        fn kind(&self) -> NorFlashErrorKind {
+            NorFlashErrorKind::OutOfBounds
+        }
+    }
+
+    impl ErrorType for Ram {
+        type Error = Bounds;
+    }
+
+    impl ReadNorFlash for Ram {
+        const READ_SIZE: usize = 1;
+        fn read(&mut self, offset: u32, bytes: &mut [u8]) -> Result<(), Bounds> {
+            let at = offset as usize;
+            let src = self.0.get(at..at + bytes.len()).ok_or(Bounds)?;
+            bytes.copy_from_slice(src);
+            Ok(())
+        }
+        fn capacity(&self) -> usize {
+            self.0.len()
+        }
+    }
+
+    impl NorFlash for Ram {
+        const WRITE_SIZE: usize = 8;
+        const ERASE_SIZE: usize = PAGE;
+        fn erase(&mut self, from: u32, to: u32) -> Result<(), Bounds> {
+            self.0
+                .get_mut(from as usize..to as usize)
+                .ok_or(Bounds)?
+                .fill(0xFF);
+            Ok(())
+        }
+        fn write(&mut self, offset: u32, bytes: &[u8]) -> Result<(), Bounds> {
+            let at = offset as usize;
+            let dst = self.0.get_mut(at..at + bytes.len()).ok_or(Bounds)?;
+            for (d, s) in dst.iter_mut().zip(bytes) {
+                *d &= *s;
+            }
+            Ok(())
+        }
+    }
+
+    type Shared = Mutex<NoopRawMutex, RefCell<Ram>>;
+    type Part<'a> = BlockingPartition<'a, NoopRawMutex, Ram>;
+
+    fn parts(flash: &Shared) -> (Part<'_>, Part<'_>, Part<'_>) {
+        (
+            BlockingPartition::new(flash, 0, ACTIVE as u32),
+            BlockingPartition::new(flash, ACTIVE as u32, DFU as u32),
+            BlockingPartition::new(flash, (ACTIVE + DFU) as u32, STATE as u32),
+        )
+    }
+
+    fn signed(key: &SigningKey, board: Board, version: &str, payload: &[u8]) -> Vec<u8> {
+        let mut header = ImageHeader {
+            board,
+            version: image::version_field(version).unwrap_or_default(),
+            build_id: [3; 16],
+            payload_len: payload.len() as u32,
+            signature: [0; 64],
+        };
+        header.signature = key.sign(&image::signed_digest(&header, payload)).to_bytes();
+        let mut v = header.encode().to_vec();
+        v.extend_from_slice(payload);
+        v
+    }
+
+    /// Downloads `image` in `chunk`-byte pieces through a `SlotStore`,
+    /// then resets (the bootloader runs); the active slot afterwards and
+    /// the download's outcome.
+    fn download(
+        image: &[u8],
+        chunk: usize,
+        trusted: &SigningKey,
+    ) -> (Vec<u8>, Result<(), AbortCode>) {
+        download_to(Board::Simulated, image, chunk, trusted)
+    }
+
+    fn download_to(
+        board: Board,
+        image: &[u8],
+        chunk: usize,
+        trusted: &SigningKey,
+    ) -> (Vec<u8>, Result<(), AbortCode>) {
+        let flash = Shared::new(RefCell::new(Ram(vec![0xFF; ACTIVE + DFU + STATE])));
+        // A booted image: the state page says so.
+        let outcome = {
+            let (_, dfu, state) = parts(&flash);
+            let mut word = AlignedBuffer([0u8; 8]);
+            let mut updater =
+                BlockingFirmwareUpdater::new(FirmwareUpdaterConfig { dfu, state }, &mut word.0);
+            let _ = updater.mark_booted();
+            let mut store: SlotStore<'_, _, _, PAGE> = SlotStore::new(
+                updater,
+                board,
+                ACTIVE,
+                trusted.verifying_key().to_bytes(),
+                7,
+            );
+            let mut run = || -> Result<(), AbortCode> {
+                store.begin(Some(image.len() as u32))?;
+                let mut offset = 0u32;
+                for piece in image.chunks(chunk) {
+                    store.write(offset, piece)?;
+                    offset += piece.len() as u32;
+                }
+                store.finish(offset, true)?;
+                store.control(ProgramCommand::Start)
+            };
+            let r = run();
+            assert_eq!(r.is_ok(), store.take_reset());
+            r
+        };
+        {
+            let (active, dfu, state) = parts(&flash);
+            let mut boot = BootLoader::new(BootLoaderConfig { active, dfu, state });
+            let mut page = AlignedBuffer([0u8; PAGE]);
+            assert!(boot.prepare_boot(&mut page.0).is_ok());
+        }
+        let bytes = flash.into_inner().into_inner().0;
+        (bytes[..ACTIVE].to_vec(), outcome)
+    }
+
+    #[test]
+    fn a_signed_image_is_swapped_in_at_the_next_reset() {
+        let key = SigningKey::from_bytes(&[5; 32]);
+        let payload: Vec<u8> = (0..3000u32).map(|i| (i * 7) as u8).collect();
+        let image = signed(&key, Board::Simulated, "0.3.0", &payload);
+        for chunk in [1, 7, 889, 5000] {
+            let (active, outcome) = download(&image, chunk, &key);
+            assert_eq!(outcome, Ok(()), "chunk {chunk}");
+            assert_eq!(&active[..64], &image[..64]);
+            assert_eq!(&active[64..64 + payload.len()], &payload[..]);
+        }
+    }
+
+    #[test]
+    fn another_key_another_board_or_a_short_image_is_refused_and_nothing_swaps() {
+        let key = SigningKey::from_bytes(&[5; 32]);
+        let other = SigningKey::from_bytes(&[6; 32]);
+        let payload = vec![0x42u8; 1000];
+        let erased = vec![0xFFu8; ACTIVE];
+
+        let (active, outcome) = download(&signed(&other, Board::Simulated, "1", &payload), 7, &key);
+        assert_eq!(outcome, Err(AbortCode::CANNOT_STORE));
+        assert_eq!(active, erased);
+
+        let (active, outcome) = download(&signed(&key, Board::NucleoG474, "1", &payload), 7, &key);
+        assert_eq!(outcome, Err(AbortCode::CANNOT_STORE));
+        assert_eq!(active, erased);
+
+        let mut tampered = signed(&key, Board::Simulated, "1", &payload);
+        if let Some(b) = tampered.last_mut() {
+            *b ^= 1;
+        }
+        let (active, outcome) = download(&tampered, 100, &key);
+        assert_eq!(outcome, Err(AbortCode::CANNOT_STORE));
+        assert_eq!(active, erased);
+
+        let (active, outcome) = download(&[0u8; 300], 7, &key);
+        assert_eq!(outcome, Err(AbortCode::CANNOT_STORE));
+        assert_eq!(active, erased);
+
+        let mut long = signed(&key, Board::Simulated, "1", &payload);
+        long.push(0);
+        let (_, outcome) = download(&long, 7, &key);
+        assert_eq!(outcome, Err(AbortCode::OUT_OF_MEMORY));
+    }
+
+    #[test]
+    fn a_payload_larger_than_the_slot_is_refused_at_the_header() {
+        let key = SigningKey::from_bytes(&[5; 32]);
+        let payload = vec![1u8; ACTIVE];
+        let image = signed(&key, Board::Simulated, "1", &payload);
+        let (_, outcome) = download(&image, 4096, &key);
+        assert_eq!(outcome, Err(AbortCode::OUT_OF_MEMORY));
+    }
+
+    #[test]
+    fn a_board_image_carries_its_vector_table_offset() {
+        let key = SigningKey::from_bytes(&[5; 32]);
+        let pad = code_offset(Board::NucleoG474) - 64;
+        let (_, outcome) = download_to(
+            Board::NucleoG474,
+            &signed(&key, Board::NucleoG474, "1", &vec![0xFF; pad - 1]),
+            64,
+            &key,
+        );
+        assert_eq!(outcome, Err(AbortCode::CANNOT_STORE));
+        let mut payload = vec![0xFF; pad];
+        payload.extend_from_slice(&[0x20, 0x00, 0x01, 0x20]);
+        let image = signed(&key, Board::NucleoG474, "1", &payload);
+        let (active, outcome) = download_to(Board::NucleoG474, &image, 64, &key);
+        assert_eq!(outcome, Ok(()));
+        assert_eq!(
+            &active[code_offset(Board::NucleoG474)..][..4],
+            &[0x20, 0x00, 0x01, 0x20]
+        );
+    }
+}
