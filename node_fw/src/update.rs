@@ -75,19 +75,6 @@ impl From<FirmwareUpdaterError> for UpdateError {
     }
 }
 
-/// Where in its slot a board's code starts, bytes: the signed 64 header
-/// bytes come first, and on a Cortex-M the vector table must sit on a
-/// boundary of its own size rounded up to a power of two (the
-/// STM32G474's 118 vectors: 512 bytes). An image for such a board carries
-/// `code_offset − 64` bytes of 0xFF at the start of its payload, which
-/// `pamrig node sign` adds.
-pub const fn code_offset(board: Board) -> usize {
-    match board {
-        Board::NucleoG474 => 512,
-        Board::Simulated => SIGNED_HEADER_LEN,
-    }
-}
-
 /// An image on its way into the update slot, `PAGE` bytes (the flash's
 /// erase unit) at a time.
 #[derive(Clone, Debug)]
@@ -175,7 +162,7 @@ impl<const PAGE: usize> ImageWriter<PAGE> {
         if header.payload_len as usize > self.max_payload() {
             return Err(UpdateError::TooLarge(header.payload_len));
         }
-        if (header.payload_len as usize) < code_offset(self.board) - SIGNED_HEADER_LEN {
+        if (header.payload_len as usize) < self.board.payload_pad() {
             return Err(UpdateError::NoCode(header.payload_len));
         }
         Ok(header)
@@ -628,7 +615,7 @@ mod tests {
     #[test]
     fn a_board_image_carries_its_vector_table_offset() {
         let key = SigningKey::from_bytes(&[5; 32]);
-        let pad = code_offset(Board::NucleoG474) - 64;
+        let pad = Board::NucleoG474.payload_pad();
         let (_, outcome) = download_to(
             Board::NucleoG474,
             &signed(&key, Board::NucleoG474, "1", &vec![0xFF; pad - 1]),
@@ -642,7 +629,7 @@ mod tests {
         let (active, outcome) = download_to(Board::NucleoG474, &image, 64, &key);
         assert_eq!(outcome, Ok(()));
         assert_eq!(
-            &active[code_offset(Board::NucleoG474)..][..4],
+            &active[Board::NucleoG474.code_offset()..][..4],
             &[0x20, 0x00, 0x01, 0x20]
         );
     }

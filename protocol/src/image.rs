@@ -63,6 +63,24 @@ impl Board {
         Board::ALL.into_iter().find(|b| b.code() == code)
     }
 
+    /// Where in its slot the board's code starts, bytes. The slot holds the
+    /// header's signed first 64 bytes, then the payload; on a Cortex-M the
+    /// vector table must sit on a boundary of its own size rounded up to a
+    /// power of two (the STM32G474's 118 vectors: 512 bytes), so an image
+    /// for the NUCLEO-G474RE starts its payload with `code_offset − 64`
+    /// bytes of 0xFF, which `pamrig node sign` adds.
+    pub const fn code_offset(self) -> usize {
+        match self {
+            Board::NucleoG474 => 512,
+            Board::Simulated => SIGNED_HEADER_LEN,
+        }
+    }
+
+    /// The 0xFF bytes a payload for the board starts with.
+    pub const fn payload_pad(self) -> usize {
+        self.code_offset() - SIGNED_HEADER_LEN
+    }
+
     /// Its name, as `pamrig node sign --board` takes it.
     pub const fn name(self) -> &'static str {
         match self {

@@ -124,14 +124,19 @@ pub(crate) struct SignSpec<'a> {
 /// `pamrig node sign`: a payload into a signed image.
 pub(crate) fn sign(spec: &SignSpec<'_>, mut out: impl Write) -> anyhow::Result<()> {
     let key = read_secret(spec.key)?;
-    let payload = std::fs::read(spec.payload)
+    let code = std::fs::read(spec.payload)
         .with_context(|| format!("reading {}", spec.payload.display()))?;
-    if image::parse(&payload).is_ok() {
+    if image::parse(&code).is_ok() {
         bail!(
             "{} is already a pamrig image: sign its payload, not the image",
             spec.payload.display()
         );
     }
+    // The board's code starts on its vector table's boundary in the slot:
+    // the payload begins with the 0xFF bytes that put it there.
+    let board = spec.board.board();
+    let mut payload = vec![0xFF; board.payload_pad()];
+    payload.extend_from_slice(&code);
     let payload_len = u32::try_from(payload.len())
         .map_err(|_| anyhow::anyhow!("a payload of {} bytes is too long", payload.len()))?;
     let version = image::version_field(spec.version).ok_or_else(|| {
@@ -150,7 +155,7 @@ pub(crate) fn sign(spec: &SignSpec<'_>, mut out: impl Write) -> anyhow::Result<(
         build_id[..bytes.len()].copy_from_slice(&bytes);
     }
     let mut header = ImageHeader {
-        board: spec.board.board(),
+        board,
         version,
         build_id,
         payload_len,

@@ -195,6 +195,27 @@ fn keygen_sign_and_image_make_and_check_a_signed_image() {
     assert_eq!(v["payload_bytes"], 3000);
     assert_eq!(v["signature"], "valid");
 
+    // A board image's code starts on its vector table's boundary in the
+    // slot: 448 bytes of 0xFF go in front of the binary.
+    let (ok, out, err) = pamrig(&[
+        "node",
+        "sign",
+        "--key",
+        &path("dev.key"),
+        "--board",
+        "nucleo-g474",
+        "--firmware-version",
+        "0.2.0",
+        &path("payload.bin"),
+        "--out",
+        &path("board.pfw"),
+    ]);
+    assert!(ok, "{err}");
+    assert!(out.contains("3448 payload bytes"), "{out}");
+    let board = std::fs::read(path("board.pfw")).unwrap();
+    assert!(board[128..128 + 448].iter().all(|&b| b == 0xFF));
+    assert_eq!(&board[128 + 448..], &vec![0x5Au8; 3000][..]);
+
     // Another key, a changed byte, a file that is no image: refused in words.
     let (ok, _, err) = pamrig(&[
         "node",
