@@ -11,6 +11,7 @@ use pamrig_protocol::embedded_can;
 use pamrig_protocol::embedded_can::Frame;
 
 use crate::node::{Node, SensorFault};
+use crate::program::{NoProgramStore, ProgramSink};
 use crate::storage::Storage;
 
 /// The pressure transducer.
@@ -86,10 +87,35 @@ where
     B: Can,
     S: Storage,
 {
+    service_with_program(node, hw, &mut NoProgramStore)
+}
+
+/// [`service`] on a node with a program store: a program download
+/// (0x1F50) and the program control commands (0x1F51) go to `program`.
+pub fn service_with_program<P, L, F, E, C, B, S>(
+    node: &mut Node,
+    hw: Hardware<'_, P, L, F, E, C, B, S>,
+    program: &mut dyn ProgramSink,
+) -> usize
+where
+    P: PressureSensor,
+    L: LengthSensor,
+    F: Valve,
+    E: Valve,
+    C: MonotonicClock,
+    B: Can,
+    S: Storage,
+{
     let now_us = hw.clock.now_us();
     let mut received = 0;
     while let Ok(frame) = hw.can.receive() {
-        node.on_frame(frame.id(), frame.is_remote_frame(), frame.data(), now_us);
+        node.on_frame_with_program(
+            frame.id(),
+            frame.is_remote_frame(),
+            frame.data(),
+            now_us,
+            program,
+        );
         received += 1;
     }
     if node.tick_due(now_us) {

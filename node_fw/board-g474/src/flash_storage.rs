@@ -1,6 +1,6 @@
 //! The node's two storage pages (`pamrig_node_fw::storage`) in the last two
-//! 2 KiB pages of the STM32G474's flash, which memory.x keeps out of the
-//! image.
+//! 2 KiB pages of the STM32G474's flash (`layout::SETTINGS`), a partition
+//! of the flash the update slot shares.
 //!
 //! Only erasing, programming and reading are here; the page layout
 //! (magic, format version, sequence number, CRC-32) and the choice of page
@@ -10,52 +10,51 @@
 //! stands still for the erase (about 22 ms typical on this part) and the
 //! programming. Never run on hardware.
 
-use embassy_stm32::flash::{Blocking, Error, Flash};
+use embassy_embedded_hal::flash::partition::Error;
+use embassy_stm32::flash::Error as FlashError;
+use embedded_storage::nor_flash::{NorFlash, ReadNorFlash};
 use pamrig_node_fw::storage::{PAGE_LEN, Page, Storage};
 
-/// A flash page of the STM32G474 in dual-bank mode, bytes.
-const FLASH_PAGE: u32 = 2048;
+use crate::layout;
+use crate::update::Part;
 
 /// Bytes programmed at once.
-const DOUBLE_WORD: usize = 8;
-
-/// Offset from the start of flash of the first storage page: the last two
-/// flash pages of the 512 KiB, the end of bank 2 (memory.x ends FLASH there).
-const STORAGE_OFFSET: u32 = 512 * 1024 - 2 * FLASH_PAGE;
+const DOUBLE_WORD: usize = layout::WRITE as usize;
 
 // A storage page fits a flash page and is a whole number of double words.
-const _: () = assert!(PAGE_LEN as u32 <= FLASH_PAGE && PAGE_LEN.is_multiple_of(DOUBLE_WORD));
+const _: () = assert!(PAGE_LEN as u32 <= layout::PAGE && PAGE_LEN.is_multiple_of(DOUBLE_WORD));
+const _: () = assert!(layout::SETTINGS.1 == 2 * layout::PAGE);
 
 /// The two storage pages in flash.
-pub(crate) struct FlashStorage<'d> {
-    flash: Flash<'d, Blocking>,
+pub(crate) struct FlashStorage {
+    flash: Part,
 }
 
-impl<'d> FlashStorage<'d> {
-    /// Over the flash driver.
-    pub(crate) fn new(flash: Flash<'d, Blocking>) -> Self {
+impl FlashStorage {
+    /// Over the settings partition.
+    pub(crate) fn new(flash: Part) -> Self {
         Self { flash }
     }
 
-    /// Offset of a storage page from the start of flash.
+    /// Offset of a storage page in the partition.
     const fn offset(page: Page) -> u32 {
         match page {
-            Page::A => STORAGE_OFFSET,
-            Page::B => STORAGE_OFFSET + FLASH_PAGE,
+            Page::A => 0,
+            Page::B => layout::PAGE,
         }
     }
 }
 
-impl Storage for FlashStorage<'_> {
-    type Error = Error;
+impl Storage for FlashStorage {
+    type Error = Error<FlashError>;
 
-    fn read_page(&mut self, page: Page, out: &mut [u8; PAGE_LEN]) -> Result<(), Error> {
-        self.flash.blocking_read(Self::offset(page), out)
+    fn read_page(&mut self, page: Page, out: &mut [u8; PAGE_LEN]) -> Result<(), Self::Error> {
+        self.flash.read(Self::offset(page), out)
     }
 
-    fn write_page(&mut self, page: Page, data: &[u8; PAGE_LEN]) -> Result<(), Error> {
+    fn write_page(&mut self, page: Page, data: &[u8; PAGE_LEN]) -> Result<(), Self::Error> {
         let at = Self::offset(page);
-        self.flash.blocking_erase(at, at + FLASH_PAGE)?;
-        self.flash.blocking_write(at, data)
+        self.flash.erase(at, at + layout::PAGE)?;
+        self.flash.write(at, data)
     }
 }

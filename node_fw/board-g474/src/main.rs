@@ -5,8 +5,10 @@
 //! loop. FDCAN1 at 1 Mbit/s ([`can`]), the two transducers on ADC1 and ADC2
 //! with hardware oversampling ([`sensors`]), the two valves on GPIOs
 //! ([`valves`]), embassy-time's 1 MHz clock, the independent watchdog, the
-//! saved settings in the last two flash pages ([`flash_storage`]), and the
-//! node id from jumpers. The pin map and the wiring are in
+//! saved settings in the last two flash pages ([`flash_storage`]), the
+//! update slot as the node's program store ([`update`]), and the node id
+//! from jumpers. The pin map, the wiring and the flash layout
+//! ([`layout`], shared with the bootloader in `bootloader/`) are in
 //! docs/hardware.md.
 //!
 //! Order at boot: clocks, then the valves into the configured safe state
@@ -15,13 +17,24 @@
 //! forced until the host first starts the node (NMT start); a panic stops
 //! the loop, the watchdog resets the MCU, and the boot starts over in the
 //! safe state.
+//!
+//! The image runs behind the bootloader, from the active slot. A new image
+//! runs on trial until the host first starts the node: only then does it
+//! mark itself booted, so an image that never gets there is rolled back
+//! at the next reset (the watchdog's, if it hangs).
 #![no_std]
 #![no_main]
 
 mod can;
 mod config;
 mod flash_storage;
+/// The node's flash layout.
+#[allow(dead_code)]
+mod layout {
+    include!("layout.rs");
+}
 mod sensors;
+mod update;
 mod valves;
 
 use core::future::poll_fn;
@@ -44,6 +57,7 @@ use pamrig_node_fw::board::node_id;
 use pamrig_node_fw::config::NodeConfig;
 use pamrig_node_fw::hal::{self, Hardware, MonotonicClock};
 use pamrig_node_fw::node::Node;
+use pamrig_node_fw::program::{NoProgramStore, ProgramSink};
 use pamrig_protocol::NmtState;
 use panic_probe as _;
 use static_cell::StaticCell;
@@ -156,7 +170,24 @@ async fn main(_spawner: Spawner) {
     let mut node_config = NodeConfig::new(id_node);
     node_config.safe_state = SAFE_STATE;
     // The saved settings, in the two flash pages memory.x reserves.
-    let mut storage = FlashStorage::new(Flash::new_blocking(p.FLASH));
+    let flash = update::share(Flash::new_blocking(p.FLASH));
+    let mut storage = FlashStorage::new(update::partition(flash, layout::SETTINGS));
+    let running = update::running_header(flash);
+    match &running {
+        Some(h) => info!(
+            "image {} (signed, build {:02x})",
+            h.version_str(),
+            h.build_id
+        ),
+        None => warn!("no signed header in front of the image (flashed by a probe?)"),
+    }
+    let mut slot = update::store(flash, update::software_id(running.as_ref()));
+    if slot.is_none() {
+        warn!("built without an update key: program downloads are refused");
+    }
+    let mut no_store = NoProgramStore;
+    // Whether the image has been started by the host since boot.
+    let mut confirmed = false;
     let mut node = Node::boot_from(node_config, &mut storage);
     info!(
         "pamrig node {}: protocol {}, {} conversions per reading",
@@ -237,7 +268,11 @@ async fn main(_spawner: Spawner) {
         // A pass that writes a save stands still for a flash page erase:
         // the watchdog's whole timeout is left for it.
         watchdog.pet();
-        hal::service(
+        let program: &mut dyn ProgramSink = match slot.as_mut() {
+            Some(store) => store,
+            None => &mut no_store,
+        };
+        hal::service_with_program(
             &mut node,
             Hardware {
                 pressure: &mut pressure,
@@ -248,6 +283,7 @@ async fn main(_spawner: Spawner) {
                 can: &mut can,
                 storage: &mut storage,
             },
+            program,
         );
         watchdog.pet();
 
@@ -259,6 +295,29 @@ async fn main(_spawner: Spawner) {
             info!("started: the node drives the valves");
         }
         led.set_level(Level::from(operational));
+
+        if let Some(store) = slot.as_mut() {
+            // Started by the host: this image is good, no rollback.
+            if operational && !confirmed {
+                confirmed = true;
+                if matches!(store.on_trial(), Ok(true)) {
+                    match store.mark_booted() {
+                        Ok(()) => info!("started by the host: image marked booted"),
+                        Err(e) => error!(
+                            "marking the image booted failed (abort code 0x{:08x})",
+                            e.abort_code().0
+                        ),
+                    }
+                }
+            }
+            // 0x1F51 = start after a verified download: the SDO answer
+            // goes out, then the bootloader swaps the new image in.
+            if store.take_reset() {
+                info!("resetting into the new image");
+                Timer::after_millis(20).await;
+                cortex_m::peripheral::SCB::sys_reset();
+            }
+        }
 
         if now_us >= next_report_us {
             next_report_us = now_us.saturating_add(TIMING_REPORT_US);
