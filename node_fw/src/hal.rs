@@ -11,7 +11,7 @@ use pamrig_protocol::embedded_can;
 use pamrig_protocol::embedded_can::Frame;
 
 use crate::node::{Node, SensorFault};
-use crate::program::{NoProgramStore, ProgramSink};
+use crate::program::ProgramSink;
 use crate::storage::Storage;
 
 /// The pressure transducer.
@@ -76,23 +76,11 @@ pub struct Hardware<'a, P, L, F, E, C, B, S> {
 /// ([`Node::service_storage`]), and only in a pass whose frames the
 /// controller took in full, so its SDO response is on its way before the
 /// write, which takes as long as the storage does (a flash page erase on a
-/// board). Returns the number of frames received.
-pub fn service<P, L, F, E, C, B, S>(node: &mut Node, hw: Hardware<'_, P, L, F, E, C, B, S>) -> usize
-where
-    P: PressureSensor,
-    L: LengthSensor,
-    F: Valve,
-    E: Valve,
-    C: MonotonicClock,
-    B: Can,
-    S: Storage,
-{
-    service_with_program(node, hw, &mut NoProgramStore)
-}
-
-/// [`service`] on a node with a program store: a program download
-/// (0x1F50) and the program control commands (0x1F51) go to `program`.
-pub fn service_with_program<P, L, F, E, C, B, S>(
+/// board). A program download (0x1F50) and the program control commands
+/// (0x1F51) go to `program`; a node without a program store passes
+/// [`NoProgramStore`](crate::program::NoProgramStore). Returns the number
+/// of frames received.
+pub fn service<P, L, F, E, C, B, S>(
     node: &mut Node,
     hw: Hardware<'_, P, L, F, E, C, B, S>,
     program: &mut dyn ProgramSink,

@@ -37,6 +37,7 @@ use pamrig_protocol::embedded_can::{self, ExtendedId, Frame, Id, StandardId};
 use crate::config::{NodeConfig, SafeState};
 use crate::hal::{self, Hardware, LengthSensor, MonotonicClock, PressureSensor, Valve};
 use crate::node::{Node, SensorFault};
+use crate::program::NoProgramStore;
 use crate::storage::RamStorage;
 
 /// The recording's first four bytes.
@@ -742,6 +743,7 @@ impl<'a> Replay<'a> {
                 can: &mut port,
                 storage: &mut self.storage,
             },
+            &mut NoProgramStore,
         );
         around_service(false);
         // The node ticked if it read its transducers (a frame of the pass,

@@ -119,6 +119,22 @@ pub struct SdoServer {
     deadline_us: u64,
 }
 
+/// The dictionary entry a download writes to, or the abort the client gets
+/// (no such object, or not writable now).
+fn writable_entry<D: Dictionary + ?Sized>(
+    index: u16,
+    subindex: u8,
+    dict: &D,
+) -> Result<&'static Entry, SdoResponse> {
+    let entry = od::find(index, subindex).map_err(|code| SdoResponse::Abort {
+        index,
+        subindex,
+        code,
+    })?;
+    dict.check_write(entry).map_err(|code| abort(entry, code))?;
+    Ok(entry)
+}
+
 fn abort(entry: &Entry, code: AbortCode) -> SdoResponse {
     SdoResponse::Abort {
         index: entry.index,
@@ -242,19 +258,10 @@ impl SdoServer {
         size: Option<u32>,
         dict: &mut D,
     ) -> SdoResponse {
-        let entry = match od::find(index, subindex) {
+        let entry = match writable_entry(index, subindex, dict) {
             Ok(e) => e,
-            Err(code) => {
-                return SdoResponse::Abort {
-                    index,
-                    subindex,
-                    code,
-                };
-            }
+            Err(response) => return response,
         };
-        if let Err(code) = dict.check_write(entry) {
-            return abort(entry, code);
-        }
         if entry.data_type != DataType::Domain {
             return abort(entry, AbortCode::UNSUPPORTED_ACCESS);
         }
@@ -465,19 +472,10 @@ impl SdoServer {
         data: Initiate,
         dict: &mut D,
     ) -> SdoResponse {
-        let entry = match od::find(index, subindex) {
+        let entry = match writable_entry(index, subindex, dict) {
             Ok(e) => e,
-            Err(code) => {
-                return SdoResponse::Abort {
-                    index,
-                    subindex,
-                    code,
-                };
-            }
+            Err(response) => return response,
         };
-        if let Err(code) = dict.check_write(entry) {
-            return abort(entry, code);
-        }
         if entry.data_type == DataType::Domain {
             return abort(entry, AbortCode::UNSUPPORTED_ACCESS);
         }

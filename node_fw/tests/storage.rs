@@ -269,6 +269,7 @@ mod fake {
 #[test]
 fn the_main_loop_body_writes_a_save_requested_over_sdo_after_answering_it() {
     use pamrig_node_fw::hal::{Hardware, service};
+    use pamrig_node_fw::program::NoProgramStore;
     let mut storage = RamStorage::blank();
     let mut node = Node::boot_from(defaults(), &mut storage);
     let (mut p, mut x) = (fake::Reading(2e5), fake::Reading(0.06));
@@ -285,6 +286,7 @@ fn the_main_loop_body_writes_a_save_requested_over_sdo_after_answering_it() {
                 can: port,
                 storage,
             },
+            &mut NoProgramStore,
         );
     };
     pass(&mut node, &mut storage, &mut port, 0);

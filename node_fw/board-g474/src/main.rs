@@ -272,7 +272,7 @@ async fn main(_spawner: Spawner) {
             Some(store) => store,
             None => &mut no_store,
         };
-        hal::service_with_program(
+        hal::service(
             &mut node,
             Hardware {
                 pressure: &mut pressure,
