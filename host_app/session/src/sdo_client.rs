@@ -19,7 +19,9 @@
 
 use std::time::Duration;
 
-use pamrig_protocol::sdo::{BlockSegment, Crc16, Expedited, Initiate, SEGMENT_LEN, Segment};
+use pamrig_protocol::sdo::{
+    BlockSegment, Crc16, Expedited, Initiate, SEGMENT_LEN, SdoDecodeError, Segment,
+};
 use pamrig_protocol::{AbortCode, NodeId, SdoFrame, SdoRequest, SdoResponse};
 
 use crate::{Session, SessionError};
@@ -477,6 +479,16 @@ pub fn block_download(
         subindex,
         code,
     };
+    // A response other than the one a step waits for: the node's abort,
+    // or anything else, which the client ends the transfer for (with
+    // `undecodable` for a frame that does not decode).
+    let refused = |session: &mut Session,
+                   response: Result<SdoResponse, SdoDecodeError>,
+                   undecodable: AbortCode| match response {
+        Ok(SdoResponse::Abort { code, .. }) => aborted(code),
+        Ok(other) => unexpected(session, AbortCode::COMMAND_INVALID, format!("{other:?}")),
+        Err(e) => unexpected(session, undecodable, e.to_string()),
+    };
     let size = u32::try_from(total).map_err(|_| SdoError::Protocol {
         node,
         index,
@@ -500,21 +512,7 @@ pub fn block_download(
             blksize,
             ..
         }) if (i, s) == (index, subindex) => blksize,
-        Ok(SdoResponse::Abort { code, .. }) => return Err(aborted(code)),
-        Ok(other) => {
-            return Err(unexpected(
-                session,
-                AbortCode::COMMAND_INVALID,
-                format!("{other:?}"),
-            ));
-        }
-        Err(e) => {
-            return Err(unexpected(
-                session,
-                AbortCode::INVALID_BLOCK_SIZE,
-                e.to_string(),
-            ));
-        }
+        other => return Err(refused(session, other, AbortCode::INVALID_BLOCK_SIZE)),
     };
     let chunks: Vec<&[u8]> = if data.is_empty() {
         vec![&[]]
@@ -559,21 +557,7 @@ pub fn block_download(
                     ),
                 ));
             }
-            Ok(SdoResponse::Abort { code, .. }) => return Err(aborted(code)),
-            Ok(other) => {
-                return Err(unexpected(
-                    session,
-                    AbortCode::COMMAND_INVALID,
-                    format!("{other:?}"),
-                ));
-            }
-            Err(e) => {
-                return Err(unexpected(
-                    session,
-                    AbortCode::COMMAND_INVALID,
-                    e.to_string(),
-                ));
-            }
+            other => return Err(refused(session, other, AbortCode::COMMAND_INVALID)),
         }
     }
     let last_len = chunks.last().map_or(0, |c| c.len());
@@ -590,17 +574,7 @@ pub fn block_download(
             progress(total, total);
             Ok(())
         }
-        Ok(SdoResponse::Abort { code, .. }) => Err(aborted(code)),
-        Ok(other) => Err(unexpected(
-            session,
-            AbortCode::COMMAND_INVALID,
-            format!("{other:?}"),
-        )),
-        Err(e) => Err(unexpected(
-            session,
-            AbortCode::COMMAND_INVALID,
-            e.to_string(),
-        )),
+        other => Err(refused(session, other, AbortCode::COMMAND_INVALID)),
     }
 }
 

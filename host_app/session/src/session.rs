@@ -911,24 +911,7 @@ impl Session {
         request: SdoFrame,
         timeout: Duration,
     ) -> Result<Option<SdoFrame>, SessionError> {
-        self.send(Message::SdoRequest(node, request))?;
-        self.link.settle()?;
-        let deadline = Instant::now() + timeout;
-        let mut fresh = [false; 3];
-        while let Some((t, frame)) = self.link.recv(Some(deadline))? {
-            if !matches!(frame, CanAnyFrame::Error(_))
-                && let Ok(Message::SdoResponse(n, response)) = Message::decode(&frame)
-                && n == node
-            {
-                self.stats.frames_rx += 1;
-                if let Some(tap) = &mut self.tap {
-                    tap(Direction::Rx, t, &frame);
-                }
-                return Ok(Some(response));
-            }
-            self.handle(t, &frame, &mut fresh);
-        }
-        Ok(None)
+        self.sdo_send_burst(node, &[request], timeout)
     }
 
     /// Sends SDO request frames to `node` one after another without
