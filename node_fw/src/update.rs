@@ -75,6 +75,54 @@ impl From<FirmwareUpdaterError> for UpdateError {
     }
 }
 
+/// The update slot as the writer needs it: embassy-boot's
+/// [`BlockingFirmwareUpdater`] on a board; a simulated node's flash makes
+/// one for each call.
+pub trait UpdateSlot {
+    /// The flash's programming unit, bytes.
+    const WRITE_SIZE: usize;
+    /// Writes `data` (whole programming units) at `offset`, erasing each
+    /// page the first time it is written.
+    fn write_firmware(&mut self, offset: usize, data: &[u8]) -> Result<(), FirmwareUpdaterError>;
+    /// Checks `signature` over the SHA-512 of the slot's first `len` bytes
+    /// against `public_key`, and marks the slot to be swapped in.
+    fn verify_and_mark_updated(
+        &mut self,
+        public_key: &[u8; 32],
+        signature: &[u8; 64],
+        len: u32,
+    ) -> Result<(), FirmwareUpdaterError>;
+    /// Marks the running image good: no rollback.
+    fn mark_booted(&mut self) -> Result<(), FirmwareUpdaterError>;
+    /// The bootloader's state as the running image sees it.
+    fn state(&mut self) -> Result<State, FirmwareUpdaterError>;
+}
+
+impl<DFU: NorFlash, STATE: NorFlash> UpdateSlot for BlockingFirmwareUpdater<'_, DFU, STATE> {
+    const WRITE_SIZE: usize = DFU::WRITE_SIZE;
+
+    fn write_firmware(&mut self, offset: usize, data: &[u8]) -> Result<(), FirmwareUpdaterError> {
+        BlockingFirmwareUpdater::write_firmware(self, offset, data)
+    }
+
+    fn verify_and_mark_updated(
+        &mut self,
+        public_key: &[u8; 32],
+        signature: &[u8; 64],
+        len: u32,
+    ) -> Result<(), FirmwareUpdaterError> {
+        BlockingFirmwareUpdater::verify_and_mark_updated(self, public_key, signature, len)
+    }
+
+    fn mark_booted(&mut self) -> Result<(), FirmwareUpdaterError> {
+        BlockingFirmwareUpdater::mark_booted(self)
+    }
+
+    fn state(&mut self) -> Result<State, FirmwareUpdaterError> {
+        self.get_state()
+    }
+}
+
 /// An image on its way into the update slot, `PAGE` bytes (the flash's
 /// erase unit) at a time.
 #[derive(Clone, Debug)]
@@ -125,9 +173,9 @@ impl<const PAGE: usize> ImageWriter<PAGE> {
     }
 
     /// The next bytes of the image.
-    pub fn write<DFU: NorFlash, STATE: NorFlash>(
+    pub fn write<U: UpdateSlot>(
         &mut self,
-        updater: &mut BlockingFirmwareUpdater<'_, DFU, STATE>,
+        updater: &mut U,
         mut bytes: &[u8],
     ) -> Result<(), UpdateError> {
         if self.header.is_none() {
@@ -169,9 +217,9 @@ impl<const PAGE: usize> ImageWriter<PAGE> {
     }
 
     /// Buffers `bytes`, writing each page as it fills.
-    fn push<DFU: NorFlash, STATE: NorFlash>(
+    fn push<U: UpdateSlot>(
         &mut self,
-        updater: &mut BlockingFirmwareUpdater<'_, DFU, STATE>,
+        updater: &mut U,
         mut bytes: &[u8],
     ) -> Result<(), UpdateError> {
         while !bytes.is_empty() {
@@ -188,14 +236,11 @@ impl<const PAGE: usize> ImageWriter<PAGE> {
     }
 
     /// Writes the buffered bytes, padded with 0xFF to whole flash words.
-    fn flush<DFU: NorFlash, STATE: NorFlash>(
-        &mut self,
-        updater: &mut BlockingFirmwareUpdater<'_, DFU, STATE>,
-    ) -> Result<(), UpdateError> {
+    fn flush<U: UpdateSlot>(&mut self, updater: &mut U) -> Result<(), UpdateError> {
         if self.pending == 0 {
             return Ok(());
         }
-        let words = self.pending.div_ceil(DFU::WRITE_SIZE) * DFU::WRITE_SIZE;
+        let words = self.pending.div_ceil(U::WRITE_SIZE) * U::WRITE_SIZE;
         let chunk = self.page.get(..words.min(PAGE)).ok_or(UpdateError::Flash)?;
         updater.write_firmware(self.written, chunk)?;
         self.written += self.pending;
@@ -209,9 +254,9 @@ impl<const PAGE: usize> ImageWriter<PAGE> {
     /// the image to be swapped in at the next reset. The image's header
     /// on success; on an error the slot is not marked and the running
     /// image stays.
-    pub fn finish<DFU: NorFlash, STATE: NorFlash>(
+    pub fn finish<U: UpdateSlot>(
         &mut self,
-        updater: &mut BlockingFirmwareUpdater<'_, DFU, STATE>,
+        updater: &mut U,
         public_key: &[u8; 32],
     ) -> Result<ImageHeader, UpdateError> {
         let Some(header) = self.header else {
@@ -247,8 +292,8 @@ const FLASH_STATUS_GENERAL: u32 = 6 << 1;
 /// and `Start` (0x1F51 = 1) asks for the reset that swaps it in
 /// ([`SlotStore::take_reset`]). Its software identification (0x1F56) is
 /// given by the running image.
-pub struct SlotStore<'d, DFU: NorFlash, STATE: NorFlash, const PAGE: usize> {
-    updater: BlockingFirmwareUpdater<'d, DFU, STATE>,
+pub struct SlotStore<U: UpdateSlot, const PAGE: usize> {
+    updater: U,
     writer: ImageWriter<PAGE>,
     public_key: [u8; 32],
     running_id: u32,
@@ -257,12 +302,12 @@ pub struct SlotStore<'d, DFU: NorFlash, STATE: NorFlash, const PAGE: usize> {
     reset_asked: bool,
 }
 
-impl<'d, DFU: NorFlash, STATE: NorFlash, const PAGE: usize> SlotStore<'d, DFU, STATE, PAGE> {
+impl<U: UpdateSlot, const PAGE: usize> SlotStore<U, PAGE> {
     /// A store writing images of `board` through `updater` into a slot of
     /// `slot_capacity` bytes, checking them against `public_key`;
     /// `running_id` is the running image's identification.
     pub fn new(
-        updater: BlockingFirmwareUpdater<'d, DFU, STATE>,
+        updater: U,
         board: Board,
         slot_capacity: usize,
         public_key: [u8; 32],
@@ -282,7 +327,7 @@ impl<'d, DFU: NorFlash, STATE: NorFlash, const PAGE: usize> SlotStore<'d, DFU, S
     /// The running image marks itself good (the node heard the host):
     /// no rollback at the next reset. Harmless when it already is.
     pub fn mark_booted(&mut self) -> Result<(), UpdateError> {
-        if matches!(self.updater.get_state()?, State::Boot) {
+        if matches!(self.updater.state()?, State::Boot) {
             return Ok(());
         }
         self.updater.mark_booted().map_err(UpdateError::from)
@@ -290,7 +335,7 @@ impl<'d, DFU: NorFlash, STATE: NorFlash, const PAGE: usize> SlotStore<'d, DFU, S
 
     /// Whether the running image is on trial (not yet marked booted).
     pub fn on_trial(&mut self) -> Result<bool, UpdateError> {
-        Ok(!matches!(self.updater.get_state()?, State::Boot))
+        Ok(!matches!(self.updater.state()?, State::Boot))
     }
 
     /// The image verified and marked for the next reset, if any.
@@ -318,9 +363,7 @@ impl<'d, DFU: NorFlash, STATE: NorFlash, const PAGE: usize> SlotStore<'d, DFU, S
     }
 }
 
-impl<DFU: NorFlash, STATE: NorFlash, const PAGE: usize> ProgramSink
-    for SlotStore<'_, DFU, STATE, PAGE>
-{
+impl<U: UpdateSlot, const PAGE: usize> ProgramSink for SlotStore<U, PAGE> {
     fn begin(&mut self, size: Option<u32>) -> Result<(), AbortCode> {
         self.writer.reset();
         self.ready = None;
@@ -384,7 +427,18 @@ impl<DFU: NorFlash, STATE: NorFlash, const PAGE: usize> ProgramSink
     }
 }
 
-impl<DFU: NorFlash, STATE: NorFlash, const PAGE: usize> SlotStore<'_, DFU, STATE, PAGE> {
+impl<U: UpdateSlot, const PAGE: usize> SlotStore<U, PAGE> {
+    /// The update slot, to reach its flash.
+    pub fn slot_mut(&mut self) -> &mut U {
+        &mut self.updater
+    }
+
+    /// The running image's identification changed (a simulated node
+    /// booted another image).
+    pub fn set_running_id(&mut self, id: u32) {
+        self.running_id = id;
+    }
+
     /// 0x1F57 flash status: in progress, no valid program, a format or
     /// signature error, or a flash error.
     pub fn flash_status(&self) -> u32 {
@@ -526,7 +580,7 @@ mod tests {
             let mut updater =
                 BlockingFirmwareUpdater::new(FirmwareUpdaterConfig { dfu, state }, &mut word.0);
             let _ = updater.mark_booted();
-            let mut store: SlotStore<'_, _, _, PAGE> = SlotStore::new(
+            let mut store: SlotStore<_, PAGE> = SlotStore::new(
                 updater,
                 board,
                 ACTIVE,

@@ -29,7 +29,8 @@ pub(crate) type SharedFlash = Mutex<NoopRawMutex, RefCell<Flash<'static, Blockin
 /// A partition of it.
 pub(crate) type Part = BlockingPartition<'static, NoopRawMutex, Flash<'static, Blocking>>;
 /// The program store over the update slot.
-pub(crate) type Store = SlotStore<'static, Part, Part, { layout::PAGE as usize }>;
+pub(crate) type Store =
+    SlotStore<BlockingFirmwareUpdater<'static, Part, Part>, { layout::PAGE as usize }>;
 
 static FLASH: StaticCell<SharedFlash> = StaticCell::new();
 static WORD: StaticCell<AlignedBuffer<{ layout::WRITE as usize }>> = StaticCell::new();
