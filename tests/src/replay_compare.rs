@@ -60,6 +60,9 @@ pub struct TargetRun {
     pub tick_counts: Vec<(u64, u64)>,
     /// `X` lines: the build could not replay.
     pub errors: Vec<String>,
+    /// The `U` line: image bytes, SysTick counts of the download and of
+    /// the signature check.
+    pub update: Option<(u64, u64, u64)>,
 }
 
 fn two_numbers(rest: &str) -> Option<(u64, u64)> {
@@ -82,6 +85,16 @@ impl TargetRun {
                     Some(c) => run.tick_counts.push(c),
                     None => run.errors.push(format!("bad line: {line}")),
                 },
+                Some(("U", rest)) => {
+                    let v: Vec<u64> = rest
+                        .split_whitespace()
+                        .filter_map(|w| w.parse().ok())
+                        .collect();
+                    match v[..] {
+                        [bytes, write, verify] => run.update = Some((bytes, write, verify)),
+                        _ => run.errors.push(format!("bad line: {line}")),
+                    }
+                }
                 Some(("X", rest)) => run.errors.push(rest.to_owned()),
                 _ => run.errors.push(format!("unknown line: {line}")),
             }
@@ -118,6 +131,53 @@ impl TargetRun {
             max_at_us,
             resolution: per_count,
         })
+    }
+}
+
+impl TargetRun {
+    /// What the signed update cost in instructions, from the `U` line and
+    /// the calibration.
+    pub fn update_cost(&self) -> Option<UpdateCost> {
+        let (instructions, counts) = self.calibration?;
+        let (bytes, write, verify) = self.update?;
+        if counts == 0 {
+            return None;
+        }
+        let per_count = instructions as f64 / counts as f64;
+        Some(UpdateCost {
+            bytes,
+            write: write as f64 * per_count,
+            verify: verify as f64 * per_count,
+        })
+    }
+}
+
+/// A signed image's download and check on the emulated M4, in
+/// instructions (the flash is RAM there: no erase or programming time).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct UpdateCost {
+    /// Image bytes.
+    pub bytes: u64,
+    /// Instructions to take the download's bytes (header checks, pages).
+    pub write: f64,
+    /// Instructions of the end: SHA-512 over the slot, the ed25519 check.
+    pub verify: f64,
+}
+
+impl fmt::Display for UpdateCost {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let ms = |i: f64| i / 170_000.0;
+        write!(
+            f,
+            "a signed {} KiB update: {:.2} M instructions to take the download ({:.1} per byte), \
+             {:.2} M to check the signature ({:.1} ms at one instruction per cycle at 170 MHz; \
+             flash reads, erases and programming not included)",
+            self.bytes / 1024,
+            self.write / 1e6,
+            self.write / self.bytes as f64,
+            self.verify / 1e6,
+            ms(self.verify),
+        )
     }
 }
 

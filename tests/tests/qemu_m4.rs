@@ -196,4 +196,8 @@ fn the_emulated_cortex_m4_replays_the_node_exactly_as_the_host_build() {
         host.iter().filter(|l| l.starts_with("D ")).count()
     );
     println!("{budget}");
+    let update = run
+        .update_cost()
+        .expect("the emulated core reports the signed update's cost");
+    println!("{update}");
 }

@@ -28,6 +28,11 @@ use crate::{Session, SessionError};
 
 /// How long a client waits for each response.
 pub const RESPONSE_TIMEOUT: Duration = Duration::from_millis(500);
+/// How long a block download waits for the answer to its end: a node
+/// that takes a firmware image checks its signature first (about 40 M
+/// instructions for a 200 KiB image on the emulated Cortex-M4, a quarter
+/// of a second at 170 MHz before flash wait states).
+pub const END_BLOCK_TIMEOUT: Duration = Duration::from_secs(5);
 
 /// Why an SDO transfer failed.
 #[derive(Debug, thiserror::Error)]
@@ -435,7 +440,8 @@ fn sub_block(chunks: &[&[u8]], next: usize, blksize: u8) -> Vec<SdoFrame> {
 /// acknowledged after every sub-block, and at the end. A short
 /// acknowledgement repeats the rest of the sub-block; a node that takes
 /// nothing of [`MAX_SUB_BLOCK_RETRIES`] sub-blocks in a row, or answers
-/// nothing within [`RESPONSE_TIMEOUT`], ends the transfer with an abort.
+/// nothing within [`RESPONSE_TIMEOUT`] (the end: [`END_BLOCK_TIMEOUT`]),
+/// ends the transfer with an abort.
 pub fn block_download(
     session: &mut Session,
     node: NodeId,
@@ -455,13 +461,13 @@ pub fn block_download(
         // already being reported.
         let _ = session.sdo_exchange(node, SdoFrame::from(abort), Duration::ZERO);
     };
-    let timeout = |session: &mut Session| {
+    let timeout = |session: &mut Session, waited: Duration| {
         error_abort(session, AbortCode::TIMEOUT);
         SdoError::Timeout {
             node,
             index,
             subindex,
-            timeout_ms: RESPONSE_TIMEOUT.as_millis(),
+            timeout_ms: waited.as_millis(),
         }
     };
     let unexpected = |session: &mut Session, code: AbortCode, what: String| {
@@ -503,7 +509,7 @@ pub fn block_download(
     };
     let reply = session.sdo_exchange(node, SdoFrame::from(initiate), RESPONSE_TIMEOUT)?;
     let Some(frame) = reply else {
-        return Err(timeout(session));
+        return Err(timeout(session, RESPONSE_TIMEOUT));
     };
     let mut blksize = match SdoResponse::from_bytes(&frame.0) {
         Ok(SdoResponse::InitiateBlockDownload {
@@ -525,7 +531,7 @@ pub fn block_download(
         let frames = sub_block(&chunks, next, blksize);
         let reply = session.sdo_send_burst(node, &frames, RESPONSE_TIMEOUT)?;
         let Some(frame) = reply else {
-            return Err(timeout(session));
+            return Err(timeout(session, RESPONSE_TIMEOUT));
         };
         match SdoResponse::from_bytes(&frame.0) {
             Ok(SdoResponse::BlockAck { ackseq, blksize: b })
@@ -565,9 +571,9 @@ pub fn block_download(
         unused: (SEGMENT_LEN - last_len) as u8,
         crc: Crc16::of(data),
     };
-    let reply = session.sdo_exchange(node, SdoFrame::from(end), RESPONSE_TIMEOUT)?;
+    let reply = session.sdo_exchange(node, SdoFrame::from(end), END_BLOCK_TIMEOUT)?;
     let Some(frame) = reply else {
-        return Err(timeout(session));
+        return Err(timeout(session, END_BLOCK_TIMEOUT));
     };
     match SdoResponse::from_bytes(&frame.0) {
         Ok(SdoResponse::EndBlockDownload) => {

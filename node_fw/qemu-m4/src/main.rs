@@ -13,6 +13,7 @@
 //! F <µs> <id> <d|r> <data>            a frame was sent
 //! D <µs> <7 × f32 bits, hex>          the pressure loop's results after a tick
 //! I <µs> <SysTick counts>             the pass of that tick, hal::service alone
+//! U <bytes> <SysTick counts> <counts>   a signed update: download, then check
 //! E <passes>                          the end
 //! X <error>                           the recording could not be replayed
 //! ```
@@ -30,6 +31,8 @@ use cortex_m::peripheral::{SYST, syst::SystClkSource};
 use cortex_m_rt::entry;
 use cortex_m_semihosting::{debug, hio};
 use pamrig_node_fw::replay::{Recording, Replay};
+
+mod update_cost;
 
 /// The recorded inputs, from a closed-loop run of the simulated rig.
 static RECORDING: &[u8] = include_bytes!("../node1.pni");
@@ -144,6 +147,15 @@ fn run(out: &mut Out) -> debug::ExitStatus {
         if let Some(state) = &pass.loop_state {
             let _ = writeln!(out, "{state}");
             let _ = writeln!(out, "I {} {}", pass.now_us, elapsed(span.0, span.1));
+        }
+    }
+    match update_cost::measure(&mut SYST::get_current, elapsed) {
+        Some(c) => {
+            let _ = writeln!(out, "U {} {} {}", c.bytes, c.write, c.verify);
+        }
+        None => {
+            let _ = writeln!(out, "X the signed update was refused");
+            return debug::EXIT_FAILURE;
         }
     }
     let _ = writeln!(out, "E {passes}");
