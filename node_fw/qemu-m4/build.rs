@@ -34,7 +34,9 @@ fn main() -> std::io::Result<()> {
         payload_len: payload.len() as u32,
         signature: [0; 64],
     };
-    header.signature = key.sign(&image::signed_digest(&header, &payload)).to_bytes();
+    header.signature = key
+        .sign(&image::signed_digest(&header, &payload))
+        .to_bytes();
     let mut bytes = header.encode().to_vec();
     bytes.extend_from_slice(&payload);
     std::fs::write(out.join("timed.pfw"), bytes)?;
