@@ -55,9 +55,14 @@ impl UpdateError {
     pub const fn abort_code(self) -> AbortCode {
         match self {
             // "Data cannot be transferred or stored to the application":
-            // the bytes arrived, the image is not one this node takes.
-            UpdateError::Image(_) | UpdateError::NoCode(_) => AbortCode::CANNOT_STORE,
-            UpdateError::TooLarge(_) | UpdateError::Overrun => AbortCode::OUT_OF_MEMORY,
+            // the image is well formed, its signature is not the key's.
+            UpdateError::Image(ImageError::Signature | ImageError::Key) => {
+                AbortCode::CANNOT_STORE
+            }
+            // Not an image, or not one for this node: an invalid value.
+            UpdateError::Image(_) | UpdateError::NoCode(_) => AbortCode::INVALID_VALUE,
+            UpdateError::TooLarge(_) => AbortCode::OUT_OF_MEMORY,
+            UpdateError::Overrun => AbortCode::LENGTH_TOO_HIGH,
             UpdateError::Short(_) => AbortCode::LENGTH_TOO_LOW,
             UpdateError::OnTrial => AbortCode::DEVICE_STATE,
             UpdateError::Flash => AbortCode::GENERAL,
@@ -636,7 +641,7 @@ mod tests {
         assert_eq!(active, erased);
 
         let (active, outcome) = download(&signed(&key, Board::NucleoG474, "1", &payload), 7, &key);
-        assert_eq!(outcome, Err(AbortCode::CANNOT_STORE));
+        assert_eq!(outcome, Err(AbortCode::INVALID_VALUE));
         assert_eq!(active, erased);
 
         let mut tampered = signed(&key, Board::Simulated, "1", &payload);
@@ -648,13 +653,13 @@ mod tests {
         assert_eq!(active, erased);
 
         let (active, outcome) = download(&[0u8; 300], 7, &key);
-        assert_eq!(outcome, Err(AbortCode::CANNOT_STORE));
+        assert_eq!(outcome, Err(AbortCode::INVALID_VALUE));
         assert_eq!(active, erased);
 
         let mut long = signed(&key, Board::Simulated, "1", &payload);
         long.push(0);
         let (_, outcome) = download(&long, 7, &key);
-        assert_eq!(outcome, Err(AbortCode::OUT_OF_MEMORY));
+        assert_eq!(outcome, Err(AbortCode::LENGTH_TOO_HIGH));
     }
 
     #[test]
@@ -676,7 +681,7 @@ mod tests {
             64,
             &key,
         );
-        assert_eq!(outcome, Err(AbortCode::CANNOT_STORE));
+        assert_eq!(outcome, Err(AbortCode::INVALID_VALUE));
         let mut payload = vec![0xFF; pad];
         payload.extend_from_slice(&[0x20, 0x00, 0x01, 0x20]);
         let image = signed(&key, Board::NucleoG474, "1", &payload);
