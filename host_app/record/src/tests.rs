@@ -371,6 +371,20 @@ fn uncompressed_and_zstd_chunks_read_back_the_same() {
             h.frame(i, Direction::Tx, "can0", &frame);
         }
         assert_eq!(recorder.finish().unwrap().frames_written, 500);
+        // Every chunk says the compression asked for (MCAP's names; empty for none).
+        let bytes = std::fs::read(&file.0).unwrap();
+        let names: std::collections::BTreeSet<String> = mcap::read::LinearReader::new(&bytes)
+            .unwrap()
+            .filter_map(|r| match r.unwrap() {
+                mcap::records::Record::Chunk { header, .. } => Some(header.compression),
+                _ => None,
+            })
+            .collect();
+        let expected = match compression {
+            ChunkCompression::None => "",
+            ChunkCompression::Zstd { .. } => "zstd",
+        };
+        assert_eq!(names, std::collections::BTreeSet::from([expected.to_owned()]));
         let (entries, truncation) = read_all(&file.0);
         assert_eq!(truncation, None);
         let frames: Vec<RecordedFrame> = entries
