@@ -63,7 +63,7 @@ fn run_spec(duration_s: f64) -> RunSpec {
 
 /// The options of a run's recording in `mode`: the defaults, or what the environment asks
 /// for, to compare: `PAMRIG_BENCH_COMPRESSION` (`none` or a zstd level),
-/// `PAMRIG_BENCH_CHUNK_KIB`, `PAMRIG_BENCH_ENCODING` (`cdr` or `json`).
+/// `PAMRIG_BENCH_CHUNK_KIB`, `PAMRIG_BENCH_QUEUE` (items), `PAMRIG_BENCH_ENCODING` (`cdr` or `json`).
 fn run_options(mode: RecordMode) -> RecordOptions {
     let mut options = RecordOptions::with_mode(mode);
     if let Ok(c) = std::env::var("PAMRIG_BENCH_COMPRESSION") {
@@ -78,6 +78,9 @@ fn run_options(mode: RecordMode) -> RecordOptions {
     }
     if let Ok(kib) = std::env::var("PAMRIG_BENCH_CHUNK_KIB") {
         options.chunk_size_bytes = kib.parse::<u64>().expect("PAMRIG_BENCH_CHUNK_KIB") * 1024;
+    }
+    if let Ok(items) = std::env::var("PAMRIG_BENCH_QUEUE") {
+        options.queue_capacity = items.parse().expect("PAMRIG_BENCH_QUEUE: items");
     }
     if let Ok(e) = std::env::var("PAMRIG_BENCH_ENCODING") {
         options.encoding = Encoding::from_name(&e).expect("PAMRIG_BENCH_ENCODING: cdr or json");
@@ -388,8 +391,13 @@ fn closed_loop_cpu(_: &mut Criterion) {
         .and_then(|v| v.parse().ok())
         .unwrap_or(7)
         .max(1);
+    // `PAMRIG_BENCH_SECONDS` shortens the runs, for a profiler.
+    let seconds: f64 = std::env::var("PAMRIG_BENCH_SECONDS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(60.0);
     let path = temp_path("cpu");
-    let spec = run_spec(60.0);
+    let spec = run_spec(seconds);
     let measure = |record: bool| {
         let (cpu0, wall0) = (process_cpu_s(), Instant::now());
         let dropped = run_recorded(&spec, record.then_some((&path, RecordMode::Lossless)));
