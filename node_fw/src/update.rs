@@ -56,9 +56,7 @@ impl UpdateError {
         match self {
             // "Data cannot be transferred or stored to the application":
             // the image is well formed, its signature is not the key's.
-            UpdateError::Image(ImageError::Signature | ImageError::Key) => {
-                AbortCode::CANNOT_STORE
-            }
+            UpdateError::Image(ImageError::Signature | ImageError::Key) => AbortCode::CANNOT_STORE,
             // Not an image, or not one for this node: an invalid value.
             UpdateError::Image(_) | UpdateError::NoCode(_) => AbortCode::INVALID_VALUE,
             UpdateError::TooLarge(_) => AbortCode::OUT_OF_MEMORY,

@@ -252,3 +252,34 @@ fn the_report_times_the_settle_and_refuses_a_file_with_nothing_counted() {
     assert!(stderr.contains("no counted cycle"), "{stderr}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn an_uncompressed_recording_reports_the_same_run_and_is_larger() {
+    let dir = std::env::temp_dir().join(format!("pamrig-record-none-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let record = |name: &str, compression: &str| {
+        let file = dir.join(name);
+        let file_s = file.to_str().unwrap().to_owned();
+        pamrig(&[
+            "run",
+            "--duration-s",
+            "1",
+            "--settle-s",
+            "0.5",
+            "--json",
+            "--log",
+            &file_s,
+            "--log-compression",
+            compression,
+        ]);
+        let report = pamrig(&["report", &file_s, "--json", "--no-figures"]);
+        let reported: serde_json::Value = serde_json::from_slice(&report.stdout).unwrap();
+        (reported, std::fs::metadata(&file).unwrap().len())
+    };
+    let (zstd, zstd_len) = record("zstd.mcap", "zstd");
+    let (none, none_len) = record("none.mcap", "none");
+    assert_eq!(zstd["l2_e_deg"], none["l2_e_deg"]);
+    assert_eq!(zstd["l2_u"], none["l2_u"]);
+    assert!(none_len > zstd_len * 3 / 2, "{none_len} vs {zstd_len}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -384,7 +384,10 @@ fn uncompressed_and_zstd_chunks_read_back_the_same() {
             ChunkCompression::None => "",
             ChunkCompression::Zstd { .. } => "zstd",
         };
-        assert_eq!(names, std::collections::BTreeSet::from([expected.to_owned()]));
+        assert_eq!(
+            names,
+            std::collections::BTreeSet::from([expected.to_owned()])
+        );
         let (entries, truncation) = read_all(&file.0);
         assert_eq!(truncation, None);
         let frames: Vec<RecordedFrame> = entries
