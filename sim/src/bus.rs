@@ -78,6 +78,8 @@ struct Contender {
     seq: u64,
     from: Option<u64>,
     frame: CanAnyFrame,
+    /// Its on-wire length, [`frame_bits`], worked out once.
+    bits: u32,
 }
 
 /// Arbitration order of a frame: the 11-bit base identifier, then a
@@ -200,6 +202,7 @@ impl Inner {
     /// Stamps `frame` and queues it for every endpoint but `from` (unless
     /// loopback); under wire timing it first waits for the bus.
     fn deliver(&mut self, from: Option<u64>, frame: CanAnyFrame) {
+        let bits = frame_bits(&frame);
         if self.wire.is_some() {
             let seq = self.next_seq;
             self.next_seq += 1;
@@ -208,9 +211,10 @@ impl Inner {
                 seq,
                 from,
                 frame,
+                bits,
             });
         } else {
-            self.queue(from, frame, self.time_s);
+            self.queue(from, frame, bits, self.time_s);
         }
     }
 
@@ -245,20 +249,20 @@ impl Inner {
                 return;
             };
             let c = self.contending.remove(index);
-            let end_s = start_s + f64::from(frame_bits(&c.frame)) / wire.bitrate_bps;
+            let end_s = start_s + f64::from(c.bits) / wire.bitrate_bps;
             self.bus_free_s = end_s;
-            self.queue(c.from, c.frame, end_s);
+            self.queue(c.from, c.frame, c.bits, end_s);
         }
     }
 
     /// Stamps `frame` receivable at `at_s` plus the latency (never before
     /// the frame queued last) and queues it for every endpoint but `from`
-    /// (unless loopback).
-    fn queue(&mut self, from: Option<u64>, frame: CanAnyFrame, at_s: f64) {
+    /// (unless loopback); `bits` is its [`frame_bits`].
+    fn queue(&mut self, from: Option<u64>, frame: CanAnyFrame, bits: u32, at_s: f64) {
         let t_s = (at_s + self.latency_s).max(self.last_delivery_s);
         self.last_delivery_s = t_s;
         self.stats.frames += 1;
-        self.stats.bits += u64::from(frame_bits(&frame));
+        self.stats.bits += u64::from(bits);
         if matches!(frame, CanAnyFrame::Error(_)) {
             self.stats.error_frames += 1;
         }
