@@ -240,10 +240,10 @@ impl ChannelDraw {
         };
         let mut offset_sum: i64 = 0;
         // One side: `left` conversions at or beyond level 1 of that side,
-        // whose tail from level k is `tail(k)`.
-        let mut side = |mut left: u64, tail: &dyn Fn(i64) -> f64, sign: i64| {
+        // whose tail from level k is `tail(k)` (`first`, tail(1), is known).
+        let mut side = |mut left: u64, tail: &dyn Fn(i64) -> f64, first: f64, sign: i64| {
             let mut k = 1;
-            let mut here = tail(1);
+            let mut here = first;
             while left > 0 {
                 let beyond = if k >= MAX_LEVELS_OUT {
                     0.0
@@ -261,8 +261,8 @@ impl ChannelDraw {
                 k += 1;
             }
         };
-        side(n_below, &below, -1);
-        side(off - n_below, &above, 1);
+        side(n_below, &below, b1, -1);
+        side(off - n_below, &above, a1, 1);
         let sum = nearest * f64::from(n) + offset_sum as f64;
         sum * self.quantum / f64::from(n)
     }
