@@ -317,6 +317,13 @@ impl Node {
         self.flash_error = flash_error;
     }
 
+    /// A reset of the application (NMT reset node, or a bootloader that
+    /// started a new image): the node boots again with its stored
+    /// configuration and sends its boot-up at the next tick.
+    pub fn reset(&mut self) {
+        self.reset_application();
+    }
+
     /// Handles one received frame, on a node without a program store: a
     /// program download is refused ([`NoProgramStore`]).
     pub fn on_frame(&mut self, id: Id, remote: bool, data: &[u8], now_us: u64) {

@@ -75,6 +75,16 @@ pub trait ProgramSink {
     fn control(&mut self, command: ProgramCommand) -> Result<(), AbortCode>;
     /// The identification of the stored program (0x1F56), 0 for none.
     fn software_id(&self) -> u32;
+    /// The running image's firmware version (0x100A), if the store knows
+    /// it (a bootloader's store does); `None`: the dictionary's own.
+    fn software_version(&self) -> Option<&str> {
+        None
+    }
+    /// The hardware version (0x1009) the running image is built for, if
+    /// the store knows it; `None`: the dictionary's own.
+    fn hardware_version(&self) -> Option<&str> {
+        None
+    }
 }
 
 /// No program store: every download is refused with

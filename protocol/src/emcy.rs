@@ -94,6 +94,12 @@ impl ErrorCode {
     /// format version), or could not be written: the node runs on the
     /// defaults (CiA 301 class 0x63xx, data set).
     pub const STORED_CONFIG_INVALID: ErrorCode = ErrorCode(0x6310);
+    /// A program download into 0x1F50 was refused: not a pamrig image, an
+    /// image for another board, one too large, or a signature that does not
+    /// verify against the bootloader's key (CiA 301 class 0x62xx, user
+    /// software). Node data bytes 1–4 hold the SDO abort code the client
+    /// was sent, little-endian; the running image stays.
+    pub const PROGRAM_REFUSED: ErrorCode = ErrorCode(0x6201);
 
     /// Whether this is one of the codes pamrig's nodes send (the constants
     /// above). Another code on a pamrig node's EMCY identifier came from a
@@ -112,6 +118,7 @@ impl ErrorCode {
                 | Self::LENGTH_SENSOR_RANGE
                 | Self::FOREIGN_TRANSMITTER
                 | Self::STORED_CONFIG_INVALID
+                | Self::PROGRAM_REFUSED
         )
     }
 
@@ -132,6 +139,7 @@ impl ErrorCode {
             Self::STORED_CONFIG_INVALID => {
                 "stored configuration invalid or not written: defaults in use"
             }
+            Self::PROGRAM_REFUSED => "firmware image refused: the running image stays",
             ErrorCode(code) => match code >> 12 {
                 0x1 => "generic error",
                 0x2 => "current",

@@ -25,7 +25,7 @@
 //! partition with SHA-512 and verifies the signature over that digest), so
 //! the same signature serves the board's bootloader.
 
-use ed25519_dalek::{Signature, VerifyingKey};
+use ed25519_dalek::{Signature, Signer as _, SigningKey, VerifyingKey};
 use sha2::{Digest, Sha512};
 
 /// The first 8 bytes of every image.
@@ -61,6 +61,22 @@ impl Board {
     /// The board of a header's number.
     pub fn from_code(code: u32) -> Option<Board> {
         Board::ALL.into_iter().find(|b| b.code() == code)
+    }
+
+    /// The hardware version (0x1009) a node of this board reports: how a
+    /// host tells which board a node is before it sends an image.
+    pub const fn hardware_version(self) -> &'static str {
+        match self {
+            Board::NucleoG474 => crate::od::HARDWARE_VERSION,
+            Board::Simulated => "pamrig simulated node",
+        }
+    }
+
+    /// The board whose nodes report `text` in 0x1009.
+    pub fn from_hardware_version(text: &str) -> Option<Board> {
+        Board::ALL
+            .into_iter()
+            .find(|b| b.hardware_version() == text)
     }
 
     /// Its name, as `pamrig node sign --board` takes it.
@@ -219,6 +235,19 @@ pub fn signed_digest(header: &ImageHeader, payload: &[u8]) -> [u8; 64] {
     hash.update(&bytes[..SIGNED_HEADER_LEN]);
     hash.update(payload);
     hash.finalize().into()
+}
+
+/// Signs `header` (its signature field is replaced; its payload length
+/// must be `payload`'s) for `payload` with the ed25519 secret key `secret`
+/// (the 32-byte seed).
+pub fn sign(header: &mut ImageHeader, payload: &[u8], secret: &[u8; 32]) {
+    let key = SigningKey::from_bytes(secret);
+    header.signature = key.sign(&signed_digest(header, payload)).to_bytes();
+}
+
+/// The public key of the ed25519 secret key `secret` (the 32-byte seed).
+pub fn public_key(secret: &[u8; 32]) -> [u8; 32] {
+    SigningKey::from_bytes(secret).verifying_key().to_bytes()
 }
 
 /// Decodes an image and checks its length: its header and its payload,

@@ -376,6 +376,10 @@ pub const MAX_VALUE_LEN: usize = 32;
 /// The node's name (0x1008).
 pub const DEVICE_NAME: &str = "pamrig muscle driver node";
 
+/// The driver board's hardware version (0x1009): the NUCLEO-G474RE board.
+/// A simulated node reports [`crate::image::Board::Simulated`]'s instead.
+pub const HARDWARE_VERSION: &str = "pamrig driver A";
+
 use DataType::{Domain, Real32, Unsigned8, Unsigned16, Unsigned32, VisibleString};
 
 /// The objects, in index order.
@@ -441,7 +445,7 @@ pub static DICTIONARY: [Entry; 67] = [
         .text(DEVICE_NAME)
         .about("Device name"),
     entry(0x1009, 0, "hardware_version", VisibleString)
-        .text("pamrig driver A")
+        .text(HARDWARE_VERSION)
         .about("Hardware version"),
     entry(0x100A, 0, "software_version", VisibleString)
         .text(env!("CARGO_PKG_VERSION"))

@@ -2,9 +2,9 @@
 //!
 //! Each simulated node has the flash a board's bootloader works on: an
 //! active slot (the image it runs), an update slot (DFU) and the
-//! bootloader's state page. The bootloader is embassy-boot itself,
+//! bootloader's state pages. The bootloader is embassy-boot itself,
 //! the library the board's bootloader is built on. It swaps page by page
-//! with its progress in the state page, boots a new image on trial, and
+//! with its progress in the state pages, boots a new image on trial, and
 //! rolls it back at the next reset unless the image marked itself booted.
 //! Only the flash is simulated ([`NodeFlash`]): 2 KiB pages and 8-byte
 //! writes, as on the STM32G474. The flash can lose power after any
@@ -37,11 +37,12 @@ pub const PAGE: usize = 2048;
 /// Write unit, bytes: a double word.
 pub const WRITE: usize = 8;
 /// The active slot, bytes: the largest image (signed header part and payload).
-pub const ACTIVE_LEN: usize = 32 * PAGE;
+pub const ACTIVE_LEN: usize = 64 * PAGE;
 /// The update slot: one page more than the active one, as the swap needs.
 pub const DFU_LEN: usize = ACTIVE_LEN + PAGE;
-/// The bootloader's state page.
-pub const STATE_LEN: usize = PAGE;
+/// The bootloader's state: two pages, as its swap progress for 64 pages
+/// needs (2 + 4 words a page).
+pub const STATE_LEN: usize = 2 * PAGE;
 /// The whole flash the bootloader sees.
 pub const FLASH_LEN: usize = ACTIVE_LEN + DFU_LEN + STATE_LEN;
 /// The largest payload an image may carry.
@@ -57,7 +58,7 @@ impl NorFlashError for PowerOff {
     }
 }
 
-/// The node's flash: active slot, update slot, state page, erased to 0xFF.
+/// The node's flash: active slot, update slot, state pages, erased to 0xFF.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct NodeFlash {
     bytes: Vec<u8>,

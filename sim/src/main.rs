@@ -34,10 +34,36 @@ struct Cli {
     /// Stop after this much simulated time, s.
     #[arg(long, value_name = "S")]
     duration_s: Option<f64>,
-    /// Directory of the nodes' storage files (`node1.nvm` …): the nodes
-    /// power up from them and their SDO saves go there.
+    /// Directory of the nodes' files: their settings (`node1.nvm` …), where
+    /// their SDO saves go, and their flash with both firmware slots and the
+    /// bootloader's state (`node1.flash` …), which a firmware update
+    /// changes. A missing file is a node fresh from the factory.
     #[arg(long, value_name = "DIR", requires = "can")]
     storage: Option<PathBuf>,
+    /// The public key (`KEY.pub` of `pamrig node keygen`) the nodes'
+    /// bootloaders check firmware images against; default: the simulated
+    /// rig's development key, whose secret is public.
+    #[arg(long, value_name = "FILE")]
+    trusted_key: Option<PathBuf>,
+}
+
+/// Reads a public key file: 32 bytes in hex.
+fn read_public_key(path: &std::path::Path) -> anyhow::Result<[u8; 32]> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| anyhow::anyhow!("reading {}: {e}", path.display()))?;
+    let bytes = hex::decode(text.trim()).map_err(|e| {
+        anyhow::anyhow!(
+            "{}: not a public key (32 bytes in hex, as `pamrig node keygen` writes KEY.pub): {e}",
+            path.display()
+        )
+    })?;
+    bytes.try_into().map_err(|b: Vec<u8>| {
+        anyhow::anyhow!(
+            "{}: a public key has 32 bytes, this file holds {}",
+            path.display(),
+            b.len()
+        )
+    })
 }
 
 fn main() -> ExitCode {
@@ -84,10 +110,26 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     for _ in 0..3 {
         ports.push(Box::new(SocketCanTransport::open(&iface, false)?));
     }
+    let trusted_key = match &cli.trusted_key {
+        Some(path) => read_public_key(path)?,
+        None => pamrig_sim::program_store::dev_public_key(),
+    };
     let mut rig = Rig::new(&file, ports, cli.sync_period_ms * 1e-3);
+    rig.set_trusted_key(trusted_key);
     if let Some(dir) = &cli.storage {
         std::fs::create_dir_all(dir)?;
-        rig = rig.with_storage(dir);
+        rig = rig.with_storage(dir, trusted_key)?;
+    }
+    for i in 0..3 {
+        if let Some(Ok(b)) = rig.firmware(i).map(|f| f.running()) {
+            writeln!(
+                out,
+                "node {}: firmware {} ({:?} boot)",
+                i + 1,
+                b.header.version_str(),
+                b.boot
+            )?;
+        }
     }
     let mode = if cli.realtime {
         "real time"
@@ -115,6 +157,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             std::thread::sleep(Duration::from_micros(200));
         } else {
             rig.wait_lockstep(Duration::from_millis(100))?;
+        }
+        for e in rig.take_storage_errors() {
+            writeln!(out, "flash file not written: {e}")?;
         }
         for (i, node) in rig.nodes().iter().enumerate() {
             let tripped = node.tripped();

@@ -1,89 +1,434 @@
-//! A simulated node's program store: where a program download into 0x1F50
-//! goes on the simulated rig. It keeps the image in memory, up to
-//! [`SIM_PROGRAM_CAPACITY`] bytes, for as long as the rig runs; nothing
-//! is verified or booted. `Start` (0x1F51 = 1) needs a complete image and
-//! is only recorded, as are the other commands; `Clear` discards the image.
+//! A simulated node's program store: its flash and bootloader
+//! ([`crate::firmware`]) behind the node's 0x1F50/0x1F51.
+//!
+//! A program download into 0x1F50 streams into the update slot
+//! ([`Update`]): the header is checked as soon as its 128 bytes are in,
+//! pages go to flash as they fill, and the end of the transfer verifies the
+//! signature against the trusted public key and marks the image for the
+//! swap. Program control Start (0x1F51 = 1), or an NMT reset node, resets
+//! the node: the bootloader runs, swaps a marked image in and boots it on
+//! trial. The image marks itself booted when the node enters operational
+//! (the host has started it); one that never got there is rolled back at
+//! the next reset.
+//!
+//! With a file ([`NodeFirmware::load`], `pamrig-sim --storage DIR`) the
+//! whole flash is written to it after every flash operation that changed
+//! it, to a temporary file renamed over the old one: a crash between two
+//! operations leaves the file of the one before, never a torn one.
+//!
+//! A node whose file does not exist starts from the factory image
+//! ([`factory_image`]): this crate's version, signed with the simulated
+//! rig's development key ([`DEV_SECRET_KEY`]). That key is public (it is
+//! in this source): the simulated bootloader trusts it unless it is given
+//! another public key (`pamrig-sim --trusted-key FILE.pub`).
+
+use std::path::{Path, PathBuf};
 
 use pamrig_node_fw::program::{ProgramCommand, ProgramSink};
 use pamrig_protocol::AbortCode;
-use pamrig_protocol::sdo::Crc16;
+use pamrig_protocol::image::{self, Board, HEADER_LEN, ImageError, ImageHeader};
 
-/// The largest image a simulated node takes, bytes.
-pub const SIM_PROGRAM_CAPACITY: usize = 256 * 1024;
+use crate::firmware::{
+    Boot, BootFailure, Booted, MAX_PAYLOAD, NodeFlash, Update, UpdateError, mark_booted, power_on,
+};
 
-/// A program store in memory.
-#[derive(Clone, Debug, Default)]
-pub struct MemoryProgramStore {
-    data: Vec<u8>,
-    complete: bool,
+/// The simulated rig's development signing key (an ed25519 seed). It is
+/// no secret: it signs the factory image, and images for a simulated
+/// bootloader left to trust it.
+pub const DEV_SECRET_KEY: [u8; 32] = *b"pamrig simulated rig: dev key 01";
+
+/// The public half of [`DEV_SECRET_KEY`]: what a simulated bootloader
+/// trusts by default.
+pub fn dev_public_key() -> [u8; 32] {
+    image::public_key(&DEV_SECRET_KEY)
+}
+
+/// The largest image a simulated node takes, bytes (header and payload).
+pub const SIM_PROGRAM_CAPACITY: usize = HEADER_LEN + MAX_PAYLOAD;
+
+/// The factory image's build identity.
+pub const FACTORY_BUILD_ID: [u8; 16] = *b"pamrig-sim fctry";
+
+/// A simulated node's firmware payload: what it runs, in words. The node
+/// logic is this crate's (`pamrig-node-fw`); the image only gives it a
+/// version and a build identity.
+pub fn firmware_payload(version: &str) -> Vec<u8> {
+    format!(
+        "pamrig simulated driver node firmware {version}: the node logic of pamrig-node-fw {}\n",
+        env!("CARGO_PKG_VERSION")
+    )
+    .into_bytes()
+}
+
+/// A signed image for a simulated node: `payload` under `version` and
+/// `build_id`, signed with `secret`. `None` for a version that is not 1 to
+/// 16 bytes or a payload larger than a slot.
+pub fn signed_image(
+    secret: &[u8; 32],
+    version: &str,
+    build_id: [u8; 16],
+    payload: &[u8],
+) -> Option<Vec<u8>> {
+    if payload.len() > MAX_PAYLOAD {
+        return None;
+    }
+    let mut header = ImageHeader {
+        board: Board::Simulated,
+        version: image::version_field(version)?,
+        build_id,
+        payload_len: u32::try_from(payload.len()).ok()?,
+        signature: [0; 64],
+    };
+    image::sign(&mut header, payload, secret);
+    let mut bytes = header.encode().to_vec();
+    bytes.extend_from_slice(payload);
+    Some(bytes)
+}
+
+/// The image a simulated node leaves the factory with: this crate's
+/// version, signed with the development key.
+pub fn factory_image() -> Vec<u8> {
+    let version = env!("CARGO_PKG_VERSION");
+    signed_image(
+        &DEV_SECRET_KEY,
+        version,
+        FACTORY_BUILD_ID,
+        &firmware_payload(version),
+    )
+    .unwrap_or_default()
+}
+
+/// A node's flash file could not be used.
+#[derive(Debug, thiserror::Error)]
+pub enum FirmwareFileError {
+    /// Reading or writing it failed.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// It is not a simulated node's flash.
+    #[error("{path}: {len} bytes, not a simulated node's flash ({expected} bytes); move it away to start from the factory image")]
+    Length {
+        /// The file.
+        path: PathBuf,
+        /// Its length.
+        len: usize,
+        /// A flash's.
+        expected: usize,
+    },
+    /// Its active slot holds no image the node can boot.
+    #[error("{path}: {source}; move it away to start from the factory image")]
+    Boot {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: BootFailure,
+    },
+}
+
+/// The abort code a refused update is answered with (docs/nodes.md).
+pub fn abort_code(e: &UpdateError) -> AbortCode {
+    match e {
+        UpdateError::Image(ImageError::Signature | ImageError::Key) => AbortCode::CANNOT_STORE,
+        UpdateError::Image(_) => AbortCode::INVALID_VALUE,
+        UpdateError::TooLarge(_) => AbortCode::OUT_OF_MEMORY,
+        UpdateError::Overrun => AbortCode::LENGTH_TOO_HIGH,
+        UpdateError::Short(_) => AbortCode::LENGTH_TOO_LOW,
+        UpdateError::OnTrial => AbortCode::DEVICE_STATE,
+        UpdateError::Flash => AbortCode::GENERAL,
+    }
+}
+
+/// One simulated node's flash, bootloader and running image.
+#[derive(Debug)]
+pub struct NodeFirmware {
+    flash: NodeFlash,
+    /// What the bootloader booted; `Err`: the node does not run.
+    running: Result<Booted, BootFailure>,
+    /// The download under way.
+    update: Option<Update>,
+    /// An image verified and marked for the swap at the next reset.
+    staged: Option<ImageHeader>,
+    trusted_key: [u8; 32],
+    reset_requested: bool,
+    /// The last update refused, and why.
+    refused: Option<UpdateError>,
+    file: Option<PathBuf>,
+    storage_error: Option<String>,
     last_command: Option<ProgramCommand>,
 }
 
-impl MemoryProgramStore {
-    /// The complete image (its CRC matched), if there is one.
-    pub fn image(&self) -> Option<&[u8]> {
-        self.complete.then_some(self.data.as_slice())
+impl NodeFirmware {
+    /// A node fresh from the factory, trusting `trusted_key`, kept in memory.
+    pub fn factory(trusted_key: [u8; 32]) -> Self {
+        let flash = NodeFlash::factory(&factory_image()).unwrap_or_else(|_| NodeFlash::erased());
+        Self::on_flash(flash, trusted_key, None)
     }
 
-    /// The bytes written so far, complete or not.
-    pub fn written(&self) -> &[u8] {
-        &self.data
+    /// A node on `flash` as it is (a test's flash, cut power and all),
+    /// powered on; in memory.
+    pub fn from_flash(flash: NodeFlash, trusted_key: [u8; 32]) -> Self {
+        Self::on_flash(flash, trusted_key, None)
+    }
+
+    fn on_flash(flash: NodeFlash, trusted_key: [u8; 32], file: Option<PathBuf>) -> Self {
+        let (flash, running) = power_on(flash);
+        Self {
+            flash,
+            running,
+            update: None,
+            staged: None,
+            trusted_key,
+            reset_requested: false,
+            refused: None,
+            file,
+            storage_error: None,
+            last_command: None,
+        }
+    }
+
+    /// The node whose flash is kept in `path`: read from it (a missing file
+    /// is a factory-fresh node, written there at once), powered on.
+    pub fn load(path: &Path, trusted_key: [u8; 32]) -> Result<Self, FirmwareFileError> {
+        let io = |source| FirmwareFileError::Io {
+            path: path.to_owned(),
+            source,
+        };
+        let flash = match std::fs::read(path) {
+            Ok(bytes) => {
+                let len = bytes.len();
+                NodeFlash::from_bytes(bytes).ok_or_else(|| FirmwareFileError::Length {
+                    path: path.to_owned(),
+                    len,
+                    expected: crate::firmware::FLASH_LEN,
+                })?
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                NodeFlash::factory(&factory_image()).unwrap_or_else(|_| NodeFlash::erased())
+            }
+            Err(e) => return Err(io(e)),
+        };
+        let fw = Self::on_flash(flash, trusted_key, Some(path.to_owned()));
+        if let Err(source) = fw.running {
+            return Err(FirmwareFileError::Boot {
+                path: path.to_owned(),
+                source,
+            });
+        }
+        write_atomically(path, fw.flash.bytes()).map_err(io)?;
+        Ok(fw)
+    }
+
+    /// The flash.
+    pub fn flash(&self) -> &NodeFlash {
+        &self.flash
+    }
+
+    /// The flash, to cut its power.
+    pub fn flash_mut(&mut self) -> &mut NodeFlash {
+        &mut self.flash
+    }
+
+    /// The public key images must be signed for.
+    pub fn set_trusted_key(&mut self, key: [u8; 32]) {
+        self.trusted_key = key;
+    }
+
+    /// What the node runs: its image and how it booted; `Err` if the
+    /// bootloader could not boot it (the power failed during a swap, or no
+    /// image).
+    pub fn running(&self) -> Result<&Booted, BootFailure> {
+        self.running.as_ref().map_err(|e| *e)
+    }
+
+    /// Whether the node runs (its bootloader booted an image).
+    pub fn runs(&self) -> bool {
+        self.running.is_ok()
+    }
+
+    /// The image verified and waiting for the reset, if any.
+    pub fn staged(&self) -> Option<&ImageHeader> {
+        self.staged.as_ref()
+    }
+
+    /// The last update the node refused, and why.
+    pub fn refused(&self) -> Option<&UpdateError> {
+        self.refused.as_ref()
     }
 
     /// The last program control command taken.
     pub fn last_command(&self) -> Option<ProgramCommand> {
         self.last_command
     }
+
+    /// The last failure to write the flash file, taken.
+    pub fn take_storage_error(&mut self) -> Option<String> {
+        self.storage_error.take()
+    }
+
+    /// Whether program control asked for a reset since the last call.
+    pub fn take_reset_request(&mut self) -> bool {
+        core::mem::take(&mut self.reset_requested)
+    }
+
+    /// A reset or power-on: the bootloader runs (finishes or rolls back a
+    /// swap), then the node boots the active slot's image. The power comes
+    /// back first if it had failed and `power_back` is set.
+    pub fn reboot(&mut self, power_back: bool) -> Result<&Booted, BootFailure> {
+        if power_back {
+            self.flash.power_on();
+        }
+        self.update = None;
+        self.staged = None;
+        let flash = std::mem::replace(&mut self.flash, NodeFlash::erased());
+        let (flash, running) = power_on(flash);
+        self.flash = flash;
+        self.running = running;
+        self.save();
+        self.running()
+    }
+
+    /// The node entered `state`: operational means the host started it, so
+    /// an image on trial marks itself booted.
+    pub fn on_nmt_state(&mut self, state: pamrig_protocol::NmtState) {
+        if state != pamrig_protocol::NmtState::Operational {
+            return;
+        }
+        if let Ok(b) = &mut self.running
+            && b.boot == Boot::Trial
+            && mark_booted(&mut self.flash).is_ok()
+        {
+            b.boot = Boot::Normal;
+            self.save();
+        }
+    }
+
+    /// Runs a flash operation and writes the file if it changed the flash.
+    fn flash_op<R>(&mut self, op: impl FnOnce(&mut Self) -> R) -> R {
+        let before = self.flash.ops();
+        let r = op(self);
+        if self.flash.ops() != before {
+            self.save();
+        }
+        r
+    }
+
+    fn save(&mut self) {
+        if let Some(path) = &self.file
+            && let Err(e) = write_atomically(path, self.flash.bytes())
+        {
+            self.storage_error = Some(format!("{}: {e}", path.display()));
+        }
+    }
+
+    fn refuse(&mut self, e: UpdateError) -> AbortCode {
+        self.update = None;
+        let code = abort_code(&e);
+        self.refused = Some(e);
+        code
+    }
 }
 
-impl ProgramSink for MemoryProgramStore {
+/// Writes `bytes` to `path` by a temporary file beside it, synced and
+/// renamed over it.
+fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    use std::io::Write as _;
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".tmp");
+    let tmp = PathBuf::from(tmp);
+    let mut file = std::fs::File::create(&tmp)?;
+    file.write_all(bytes)?;
+    file.sync_all()?;
+    std::fs::rename(&tmp, path)
+}
+
+impl ProgramSink for NodeFirmware {
     fn begin(&mut self, size: Option<u32>) -> Result<(), AbortCode> {
-        self.data.clear();
-        self.complete = false;
+        self.update = None;
         if size.is_some_and(|s| s as usize > SIM_PROGRAM_CAPACITY) {
+            self.refused = Some(UpdateError::TooLarge(size.unwrap_or(0) as usize));
             return Err(AbortCode::OUT_OF_MEMORY);
         }
+        if matches!(&self.running, Ok(b) if b.boot == Boot::Trial) {
+            return Err(self.refuse(UpdateError::OnTrial));
+        }
+        // A new download replaces an image that waits for its reset.
+        if self.staged.take().is_some() {
+            let r = self.flash_op(|s| mark_booted(&mut s.flash));
+            if let Err(e) = r {
+                return Err(self.refuse(e));
+            }
+        }
+        self.refused = None;
+        self.update = Some(Update::new());
         Ok(())
     }
 
-    fn write(&mut self, offset: u32, bytes: &[u8]) -> Result<(), AbortCode> {
-        if offset as usize != self.data.len() {
+    fn write(&mut self, _offset: u32, bytes: &[u8]) -> Result<(), AbortCode> {
+        let Some(mut update) = self.update.take() else {
             return Err(AbortCode::GENERAL);
+        };
+        match self.flash_op(|s| update.write(&mut s.flash, bytes)) {
+            Ok(()) => {
+                self.update = Some(update);
+                Ok(())
+            }
+            Err(e) => Err(self.refuse(e)),
         }
-        if self.data.len() + bytes.len() > SIM_PROGRAM_CAPACITY {
-            return Err(AbortCode::OUT_OF_MEMORY);
-        }
-        self.data.extend_from_slice(bytes);
-        Ok(())
     }
 
-    fn finish(&mut self, len: u32, crc_ok: bool) -> Result<(), AbortCode> {
-        if !crc_ok || len as usize != self.data.len() {
-            self.data.clear();
-            return if crc_ok {
-                Err(AbortCode::GENERAL)
-            } else {
-                Ok(())
-            };
+    fn finish(&mut self, _len: u32, crc_ok: bool) -> Result<(), AbortCode> {
+        let Some(update) = self.update.take() else {
+            return Err(AbortCode::GENERAL);
+        };
+        if !crc_ok {
+            return Ok(());
         }
-        self.complete = true;
-        Ok(())
+        let key = self.trusted_key;
+        match self.flash_op(|s| update.finish(&mut s.flash, &key)) {
+            Ok(header) => {
+                self.staged = Some(header);
+                Ok(())
+            }
+            Err(e) => Err(self.refuse(e)),
+        }
     }
 
     fn control(&mut self, command: ProgramCommand) -> Result<(), AbortCode> {
         match command {
-            ProgramCommand::Start if !self.complete => return Err(AbortCode::DEVICE_STATE),
+            // Start boots what the bootloader finds: the staged image, or
+            // the running one again.
+            ProgramCommand::Start | ProgramCommand::Reset => self.reset_requested = true,
+            ProgramCommand::Stop => {}
             ProgramCommand::Clear => {
-                self.data.clear();
-                self.complete = false;
+                self.update = None;
+                if self.staged.take().is_some() {
+                    self.flash_op(|s| mark_booted(&mut s.flash))
+                        .map_err(|e| abort_code(&e))?;
+                }
             }
-            _ => {}
         }
         self.last_command = Some(command);
         Ok(())
     }
 
+    /// The running image's build identity's first four bytes, big-endian
+    /// (so that it reads in hex as the build id begins).
     fn software_id(&self) -> u32 {
-        self.image().map_or(0, |i| u32::from(Crc16::of(i)))
+        self.running.as_ref().map_or(0, |b| {
+            let id = b.header.build_id;
+            u32::from_be_bytes([id[0], id[1], id[2], id[3]])
+        })
+    }
+
+    fn software_version(&self) -> Option<&str> {
+        self.running.as_ref().ok().map(|b| b.header.version_str())
+    }
+
+    fn hardware_version(&self) -> Option<&str> {
+        Some(Board::Simulated.hardware_version())
     }
 }

@@ -20,7 +20,7 @@ use crate::bus::{VirtualBus, WireTiming};
 use crate::node_storage::FileStorage;
 use crate::params::{Model, PlantFile, ValveMode};
 use crate::plant::{Plant, ValveCommand};
-use crate::program_store::MemoryProgramStore;
+use crate::program_store::{FirmwareFileError, NodeFirmware, dev_public_key};
 use crate::transport::{Transport, TransportError};
 
 /// A node configuration from the nominal model of a plant file: the node
@@ -134,14 +134,26 @@ pub struct Rig {
     storage: Option<[FileStorage; 3]>,
     /// With wire timing: the virtual bus whose time follows the plant's.
     wire_clock: Option<VirtualBus>,
-    /// Per node, where a program download goes.
-    programs: [MemoryProgramStore; 3],
+    /// Per node, its flash and bootloader: where a program download goes.
+    firmware: [NodeFirmware; 3],
 }
 
 /// Whether a frame is the SYNC.
 fn is_sync(frame: &CanAnyFrame) -> bool {
     !matches!(frame, CanAnyFrame::Error(_))
         && matches!(frame.id(), Id::Standard(s) if s.as_raw() == MessageKind::Sync.cob_base())
+}
+
+/// Whether a frame is an NMT reset node addressed to `node`.
+fn is_reset_node(frame: &CanAnyFrame, node: NodeId) -> bool {
+    use pamrig_protocol::{Message, NmtCommandSpecifier};
+    if matches!(frame, CanAnyFrame::Error(_)) {
+        return false;
+    }
+    matches!(
+        Message::decode_parts(frame.id(), frame.is_remote_frame(), frame.data()),
+        Ok(Message::Nmt(c)) if c.command == NmtCommandSpecifier::ResetNode && c.target.addresses(node)
+    )
 }
 
 /// Microseconds of a plant time.
@@ -173,14 +185,48 @@ impl Rig {
             tap: None,
             storage: None,
             wire_clock: None,
-            programs: Default::default(),
+            firmware: RIG_NODES.map(|_| NodeFirmware::factory(dev_public_key())),
         }
     }
 
-    /// Node `index`'s (0, 1 or 2) program store: what a program download
-    /// into its 0x1F50 left.
-    pub fn program_store(&self, index: usize) -> Option<&MemoryProgramStore> {
-        self.programs.get(index)
+    /// Node `index`'s (0, 1 or 2) flash, bootloader and running image.
+    pub fn firmware(&self, index: usize) -> Option<&NodeFirmware> {
+        self.firmware.get(index)
+    }
+
+    /// Node `index`'s flash and bootloader, to cut its power in a test.
+    pub fn firmware_mut(&mut self, index: usize) -> Option<&mut NodeFirmware> {
+        self.firmware.get_mut(index)
+    }
+
+    /// The public key the nodes' bootloaders check images against (by
+    /// default the simulated rig's development key,
+    /// [`crate::program_store::dev_public_key`]).
+    pub fn set_trusted_key(&mut self, key: [u8; 32]) {
+        for fw in &mut self.firmware {
+            fw.set_trusted_key(key);
+        }
+    }
+
+    /// Resets node `index` as its bootloader does: the bootloader runs
+    /// (swapping in a marked image, or rolling back one on trial), then the
+    /// node's logic starts again and sends its boot-up. With `power_back`
+    /// the node's flash has its power again first (after a cut). A node
+    /// whose bootloader could not boot stays silent.
+    pub fn reset_node(&mut self, index: usize, power_back: bool) {
+        if let (Some(fw), Some(node)) = (self.firmware.get_mut(index), self.nodes.get_mut(index)) {
+            let _ = fw.reboot(power_back);
+            node.reset();
+            self.valve_edge_us[index] = 0;
+        }
+    }
+
+    /// Failures to write the nodes' flash files since the last call.
+    pub fn take_storage_errors(&mut self) -> Vec<String> {
+        self.firmware
+            .iter_mut()
+            .filter_map(NodeFirmware::take_storage_error)
+            .collect()
     }
 
     /// Runs the rig on `bus`'s wire timing ([`VirtualBus::set_wire_timing`],
@@ -219,16 +265,38 @@ impl Rig {
         }
     }
 
-    /// Gives each node a storage file in `dir` (`node1.nvm` …) and powers
-    /// the nodes up from what it holds; their saves go there from now on.
-    pub fn with_storage(mut self, dir: &std::path::Path) -> Self {
+    /// Gives each node its files in `dir` and powers the nodes up from
+    /// what they hold: the settings' storage pages (`node1.nvm` …), where
+    /// their saves go from now on, and the flash with both image slots and
+    /// the bootloader's state (`node1.flash` …), which a program download
+    /// and the bootloader change. The bootloaders trust `trusted_key`.
+    pub fn with_storage(
+        mut self,
+        dir: &std::path::Path,
+        trusted_key: [u8; 32],
+    ) -> Result<Self, FirmwareFileError> {
+        self.use_storage(dir, trusted_key)?;
+        Ok(self)
+    }
+
+    /// [`Rig::with_storage`] on a rig already made (before the host's
+    /// first frame: the nodes power up again).
+    pub fn use_storage(
+        &mut self,
+        dir: &std::path::Path,
+        trusted_key: [u8; 32],
+    ) -> Result<(), FirmwareFileError> {
         let mut storage = RIG_NODES.map(|id| FileStorage::in_dir(dir, id));
+        for (i, id) in RIG_NODES.iter().enumerate() {
+            let path = dir.join(format!("node{id}.flash"));
+            self.firmware[i] = NodeFirmware::load(&path, trusted_key)?;
+        }
         for (node, st) in self.nodes.iter_mut().zip(&mut storage) {
             *node = Node::boot_from(*node.config(), st);
         }
         self.valve_edge_us = [0; 3];
         self.storage = Some(storage);
-        self
+        Ok(())
     }
 
     /// Powers the three nodes up again with their configurations changed by
@@ -396,7 +464,12 @@ impl Rig {
             bus.set_time_s(self.plant.time_s());
         }
         for i in 0..self.nodes.len().min(self.ports.len()) {
+            let runs = self.firmware.get(i).is_some_and(NodeFirmware::runs);
             while let Some(message) = self.nodes[i].pop_transmit() {
+                if !runs {
+                    // Its bootloader could not boot: the node is silent.
+                    continue;
+                }
                 if let Ok(encoded) = message.encode::<socketcan::CanFrame>() {
                     let frame = CanAnyFrame::from(encoded.frame);
                     let now_us = micros(self.plant.time_s());
@@ -410,6 +483,10 @@ impl Rig {
                     );
                     self.ports[i].send(&frame)?;
                 }
+            }
+            // Program control asked for a reset: its answer is out.
+            if self.firmware.get_mut(i).is_some_and(NodeFirmware::take_reset_request) {
+                self.reset_node(i, false);
             }
         }
         Ok(())
@@ -431,15 +508,23 @@ impl Rig {
                 data: frame.data(),
             },
         );
-        if let (Some(node), Some(program)) = (self.nodes.get_mut(i), self.programs.get_mut(i)) {
+        if let (Some(node), Some(fw)) = (self.nodes.get_mut(i), self.firmware.get_mut(i)) {
+            if !fw.runs() {
+                return;
+            }
             self.valve_edge_us[i] = 0;
             node.on_frame_with_program(
                 frame.id(),
                 frame.is_remote_frame(),
                 frame.data(),
                 now_us,
-                program,
+                fw,
             );
+            // An NMT reset node restarts the bootloader too.
+            if is_reset_node(frame, node.config().node_id) {
+                let _ = fw.reboot(false);
+            }
+            fw.on_nmt_state(node.nmt_state());
             if let Some(st) = self.storage.as_mut().and_then(|s| s.get_mut(i)) {
                 node.service_storage(st);
             }

@@ -18,7 +18,9 @@ fn rig(dir: &std::path::Path) -> (VirtualBus, VirtualEndpoint, Rig) {
         .map(|n| Box::new(bus.endpoint(&format!("node{n}"))) as Box<dyn Transport>)
         .collect();
     let file = PlantFile::ideal_plant().unwrap();
-    let rig = Rig::new(&file, ports, 0.002).with_storage(dir);
+    let rig = Rig::new(&file, ports, 0.002)
+        .with_storage(dir, pamrig_sim::program_store::dev_public_key())
+        .unwrap();
     (bus, port, rig)
 }
 

@@ -39,6 +39,10 @@ pub(crate) struct BusloadArgs {
     /// Add one expedited SDO exchange (request and response) to every cycle.
     #[arg(long)]
     sdo_per_cycle: bool,
+    /// Add what a block download of BYTES into 0x1F50 (a firmware image,
+    /// `pamrig node flash`) at full speed costs the bus.
+    #[arg(long, value_name = "BYTES")]
+    block_download: Option<usize>,
     /// Print JSON instead of the table.
     #[arg(long)]
     json: bool,
@@ -73,10 +77,24 @@ pub(crate) fn busload(args: &BusloadArgs, mut out: StdoutLock<'_>) -> anyhow::Re
         sdo_per_cycle: args.sdo_per_cycle,
     };
     let load = busload_report::compute(setup)?;
+    if args.fd && args.block_download.is_some() {
+        anyhow::bail!("--block-download is for classic CAN: the SDO block transfer sends 8-byte classic frames");
+    }
+    let block = args
+        .block_download
+        .map(|bytes| busload_report::block_download(&load, bytes));
     let text = if args.json {
-        format!("{}\n", busload_report::to_json(&load))
+        let mut v = busload_report::to_json(&load);
+        if let Some(b) = &block {
+            v["block_download"] = busload_report::block_download_json(b);
+        }
+        format!("{v}\n")
     } else {
-        busload_report::to_text(&load)
+        let mut text = busload_report::to_text(&load);
+        if let Some(b) = &block {
+            text.push_str(&busload_report::block_download_text(b));
+        }
+        text
     };
     out.write_all(text.as_bytes())?;
     out.flush()?;

@@ -11,7 +11,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context as _, bail};
-use ed25519_dalek::{Signer as _, SigningKey};
+use ed25519_dalek::SigningKey;
 use pamrig_protocol::image::{self, Board, HEADER_LEN, ImageHeader};
 
 /// The boards `--board` takes.
@@ -156,9 +156,7 @@ pub(crate) fn sign(spec: &SignSpec<'_>, mut out: impl Write) -> anyhow::Result<(
         payload_len,
         signature: [0; 64],
     };
-    header.signature = key
-        .sign(&image::signed_digest(&header, &payload))
-        .to_bytes();
+    image::sign(&mut header, &payload, &key.to_bytes());
     let mut bytes = Vec::with_capacity(HEADER_LEN + payload.len());
     bytes.extend_from_slice(&header.encode());
     bytes.extend_from_slice(&payload);
@@ -228,6 +226,113 @@ pub(crate) fn show(
     }
     if let Some(Err(e)) = verified {
         bail!("{}: {e}", path.display());
+    }
+    Ok(())
+}
+
+/// What `pamrig node flash` is to do.
+pub(crate) struct FlashArgs<'a> {
+    pub node: pamrig_protocol::NodeId,
+    pub file: &'a Path,
+    pub public_key: &'a Path,
+    pub confirm: bool,
+    pub json: bool,
+}
+
+/// The download's progress on stderr: a bar with the time left on a
+/// terminal, else a line at every tenth.
+struct Progress {
+    bar: Option<indicatif::ProgressBar>,
+    tenths_said: usize,
+}
+
+impl Progress {
+    fn new(total: usize) -> Self {
+        use std::io::IsTerminal as _;
+        let bar = std::io::stderr().is_terminal().then(|| {
+            let bar = indicatif::ProgressBar::new(total as u64);
+            bar.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "flashing [{bar:40}] {bytes}/{total_bytes} {bytes_per_sec}, {eta} left",
+                )
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+            );
+            bar
+        });
+        Self {
+            bar,
+            tenths_said: 0,
+        }
+    }
+
+    fn update(&mut self, sent: usize, total: usize) {
+        if let Some(bar) = &self.bar {
+            bar.set_position(sent as u64);
+            return;
+        }
+        let tenths = (sent * 10).checked_div(total).unwrap_or(10);
+        if tenths > self.tenths_said {
+            self.tenths_said = tenths;
+            eprintln!("flashing: {sent} of {total} bytes ({}%)", tenths * 10);
+        }
+    }
+
+    fn finish(&self) {
+        if let Some(bar) = &self.bar {
+            bar.finish_and_clear();
+        }
+    }
+}
+
+/// `pamrig node flash --node N FILE --public-key KEY.pub`.
+pub(crate) fn flash(
+    session: &mut pamrig_session::Session,
+    args: &FlashArgs<'_>,
+    mut out: impl Write,
+) -> anyhow::Result<()> {
+    use pamrig_session::flash::{FlashSpec, check_image, flash};
+    let bytes =
+        std::fs::read(args.file).with_context(|| format!("reading {}", args.file.display()))?;
+    let key = read_public(args.public_key)?;
+    // The host's check, before the node is even looked for.
+    check_image(&bytes, Some(&key)).with_context(|| format!("{}", args.file.display()))?;
+    let mut progress = Progress::new(bytes.len());
+    let spec = FlashSpec {
+        node: args.node,
+        image: &bytes,
+        public_key: Some(&key),
+        confirm: args.confirm,
+    };
+    let done = flash(session, spec, |sent, total| progress.update(sent, total));
+    progress.finish();
+    let done = done.with_context(|| format!("flashing {} into node {}", args.file.display(), args.node))?;
+    if args.json {
+        let v = serde_json::json!({
+            "node": args.node.get(),
+            "previous_version": done.previous_version,
+            "firmware_version": done.version,
+            "software_id": format!("0x{:08X}", done.software_id),
+            "bytes": done.bytes,
+            "transfer_s": done.transfer_s,
+            "kept": done.confirmed,
+        });
+        writeln!(out, "{v}")?;
+    } else {
+        writeln!(
+            out,
+            "node {}: firmware {} -> {} (software id 0x{:08X}), {} bytes in {:.2} s; {}",
+            args.node,
+            done.previous_version,
+            done.version,
+            done.software_id,
+            done.bytes,
+            done.transfer_s,
+            if done.confirmed {
+                "started once and marked booted: the image is kept"
+            } else {
+                "on trial: the node's next reset rolls it back unless the host starts it first"
+            }
+        )?;
     }
     Ok(())
 }

@@ -76,6 +76,24 @@ pub(crate) enum NodeAction {
         #[arg(long, value_name = "FILE")]
         out: PathBuf,
     },
+    /// Update a node's firmware over the bus: checks the image (a pamrig
+    /// image, signed for the key given, for the node's board), refuses a
+    /// node that is operational, downloads by block transfer, resets the
+    /// node into the new image and checks the version it then reports.
+    Flash {
+        /// The signed image (`pamrig node sign`).
+        file: PathBuf,
+        /// The public key the image must verify against (KEY.pub): checked
+        /// before a byte is sent; the node checks against its own.
+        #[arg(long, value_name = "FILE")]
+        public_key: PathBuf,
+        /// Leave the new image on trial: it is rolled back at the node's
+        /// next reset unless the host starts the node first (by default the
+        /// node is started once and put back in pre-operational, which
+        /// keeps the image).
+        #[arg(long)]
+        no_confirm: bool,
+    },
     /// What a firmware image holds; with --public-key, whether its
     /// signature verifies (exit status 1 if not).
     Image {
@@ -102,21 +120,39 @@ pub(crate) struct NodeArgs {
     /// Print JSON lines instead of text.
     #[arg(long, global = true)]
     json: bool,
+    /// Built-in rig only: keep its nodes' settings and flash in DIR (as
+    /// `pamrig-sim --storage DIR`), so a change or a firmware update
+    /// outlives the command.
+    #[arg(long, global = true, value_name = "DIR", conflicts_with = "can")]
+    storage: Option<PathBuf>,
+    /// Built-in rig only: the public key its nodes' bootloaders trust
+    /// (default: the simulated rig's development key).
+    #[arg(long, global = true, value_name = "FILE", conflicts_with = "can")]
+    trusted_key: Option<PathBuf>,
 }
 
 /// What a change to the built-in rig's nodes is worth.
 const BUILT_IN_ONLY: &str = "(built-in rig: each `pamrig node` boots a fresh one, so this change \
-     ends with this command; `pamrig-sim --storage DIR --can IFACE` is a simulated rig that keeps \
-     its nodes' settings)";
+     ends with this command; with `--storage DIR` its nodes' settings and firmware are kept in DIR, \
+     as `pamrig-sim --storage DIR --can IFACE` keeps them)";
 
 fn open_session(args: &NodeArgs) -> anyhow::Result<Session> {
     Ok(match &args.can {
         None => {
             let plant = PlantFile::ideal_plant().context("loading the default plant")?;
-            let mut s = Session::new(
-                Box::new(BuiltinRig::new(&plant, 0.002)),
-                Supervision::default(),
-            );
+            let mut rig = BuiltinRig::new(&plant, 0.002);
+            if let Some(dir) = &args.storage {
+                let key = match &args.trusted_key {
+                    Some(path) => crate::firmware_cmd::read_public(path)?,
+                    None => pamrig_sim::program_store::dev_public_key(),
+                };
+                std::fs::create_dir_all(dir)
+                    .with_context(|| format!("creating {}", dir.display()))?;
+                rig = rig.with_storage(dir, key)?;
+            } else if args.trusted_key.is_some() {
+                bail!("--trusted-key needs --storage DIR: without it the built-in rig ends with the command");
+            }
+            let mut s = Session::new(Box::new(rig), Supervision::default());
             s.boot(1.0).context("booting the built-in rig")?;
             s
         }
@@ -198,9 +234,23 @@ pub(crate) fn run(args: &NodeArgs, mut out: impl Write) -> anyhow::Result<()> {
             download(s, node, entry.index, entry.subindex, &bytes, false)?;
             let bytes = upload(s, node, entry.index, entry.subindex)?;
             print(&Reading { entry, bytes }, &mut out)?;
-            if args.can.is_none() && !args.json {
+            if args.can.is_none() && args.storage.is_none() && !args.json {
                 writeln!(out, "{BUILT_IN_ONLY}")?;
             }
+        }
+        NodeAction::Flash {
+            file,
+            public_key,
+            no_confirm,
+        } => {
+            let spec = crate::firmware_cmd::FlashArgs {
+                node,
+                file,
+                public_key,
+                confirm: !*no_confirm,
+                json: args.json,
+            };
+            crate::firmware_cmd::flash(s, &spec, &mut out)?;
         }
         // Answered before a node is chosen.
         NodeAction::List { .. }
@@ -215,7 +265,7 @@ pub(crate) fn run(args: &NodeArgs, mut out: impl Write) -> anyhow::Result<()> {
             let (index, sub, signature) = persist.request();
             download(s, node, index, sub, &signature, false)?;
             let what = persist.done_text();
-            let built_in = args.can.is_none();
+            let built_in = args.can.is_none() && args.storage.is_none();
             if args.json {
                 writeln!(
                     out,

@@ -195,6 +195,145 @@ pub fn compute(setup: BusSetup) -> Result<BusLoad, SetupError> {
     })
 }
 
+/// What a program download by CiA 301 block transfer (0x1F50, 127
+/// segments of 7 bytes a sub-block, with CRC) costs the bus, sent at full
+/// speed: every request right after the one before.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BlockDownloadLoad {
+    /// The image's bytes.
+    pub bytes: usize,
+    /// Segments (7 bytes each, the last one fewer).
+    pub segments: usize,
+    /// Sub-blocks (up to 127 segments each).
+    pub sub_blocks: usize,
+    /// Frames from the host: the initiate, the segments and the end.
+    pub requests: usize,
+    /// Frames from the node: the initiate's answer, one acknowledgement a
+    /// sub-block and the end's answer.
+    pub responses: usize,
+    /// Worst-case bits of one request and one response (8 bytes, stuffing
+    /// and intermission included), for the node whose are the longest.
+    pub request_bits: u32,
+    /// See `request_bits`.
+    pub response_bits: u32,
+    /// Time the whole transfer takes on an otherwise idle bus, s.
+    pub idle_time_s: f64,
+    /// Frames per second it puts on the bus at full speed.
+    pub frames_per_s: f64,
+    /// Share of the bit rate it takes while it lasts, % (all of the idle bus).
+    pub idle_share_percent: f64,
+    /// The control cycle's and heartbeats' load at the same time, %.
+    pub run_load_percent: f64,
+    /// Time it would take next to that traffic (its identifiers win
+    /// arbitration over the SDO's, but heartbeats lose to it), s; `None`
+    /// when the cycle leaves no room.
+    pub during_run_time_s: Option<f64>,
+    /// How long a block-transfer frame already on the bus delays a SYNC,
+    /// sample or setpoint (arbitration waits for the frame's end), µs.
+    pub blocking_us: f64,
+}
+
+/// The load of a block download of `bytes` bytes next to `load`'s traffic.
+pub fn block_download(load: &BusLoad, bytes: usize) -> BlockDownloadLoad {
+    let s = &load.setup;
+    let segments = bytes.div_ceil(7).max(1);
+    let sub_blocks = segments.div_ceil(127);
+    let requests = segments + 2;
+    let responses = sub_blocks + 2;
+    let bits = |kind: MessageKind| {
+        (1..=s.nodes)
+            .filter_map(NodeId::new)
+            .map(|n| {
+                let id = Id::Standard(StandardId::new(kind.cob_id(n)).unwrap_or(StandardId::ZERO));
+                classic_worst_case_bits(id, 8)
+            })
+            .max()
+            .unwrap_or(0)
+    };
+    let request_bits = bits(MessageKind::SdoRequest);
+    let response_bits = bits(MessageKind::SdoResponse);
+    let total_bits = requests as f64 * f64::from(request_bits)
+        + responses as f64 * f64::from(response_bits);
+    let idle_time_s = total_bits / s.bitrate_bps;
+    let frames = (requests + responses) as f64;
+    // The heartbeats lose arbitration to the SDO: only the cycle's frames
+    // take bus time from the transfer.
+    let run_load_percent = load.total_percent();
+    let left = 1.0 - load.cycle_load_percent / 100.0;
+    BlockDownloadLoad {
+        bytes,
+        segments,
+        sub_blocks,
+        requests,
+        responses,
+        request_bits,
+        response_bits,
+        idle_time_s,
+        frames_per_s: frames / idle_time_s,
+        idle_share_percent: 100.0,
+        run_load_percent,
+        during_run_time_s: (left > 0.0).then(|| idle_time_s / left),
+        blocking_us: f64::from(request_bits.max(response_bits)) / s.bitrate_bps * 1e6,
+    }
+}
+
+/// The block download's lines of the report.
+pub fn block_download_text(b: &BlockDownloadLoad) -> String {
+    let mut out = String::new();
+    let _ = writeln!(out);
+    let _ = writeln!(
+        out,
+        "block download of {} bytes into 0x1F50 at full speed:",
+        b.bytes
+    );
+    let _ = writeln!(
+        out,
+        "  {} segments in {} sub-blocks: {} frames from the host ({} bits each), {} from the node ({} bits each)",
+        b.segments, b.sub_blocks, b.requests, b.request_bits, b.responses, b.response_bits
+    );
+    let _ = writeln!(
+        out,
+        "  idle bus: {:.3} s, {:.0} frames/s, {:.0} % of the bit rate while it lasts",
+        b.idle_time_s, b.frames_per_s, b.idle_share_percent
+    );
+    match b.during_run_time_s {
+        Some(t) => {
+            let _ = writeln!(
+                out,
+                "  next to this cycle ({:.2} % with heartbeats): {t:.3} s; its frames delay a SYNC, sample or setpoint by up to {:.0} µs, and the heartbeats lose arbitration to it",
+                b.run_load_percent, b.blocking_us
+            );
+        }
+        None => {
+            let _ = writeln!(out, "  next to this cycle: no room left on the bus");
+        }
+    }
+    let _ = writeln!(
+        out,
+        "  (pamrig node flash refuses an operational node: no flash runs during an experiment)"
+    );
+    out
+}
+
+/// The block download as JSON.
+pub fn block_download_json(b: &BlockDownloadLoad) -> serde_json::Value {
+    json!({
+        "bytes": b.bytes,
+        "segments": b.segments,
+        "sub_blocks": b.sub_blocks,
+        "requests": b.requests,
+        "responses": b.responses,
+        "request_bits": b.request_bits,
+        "response_bits": b.response_bits,
+        "idle_time_s": b.idle_time_s,
+        "frames_per_s": b.frames_per_s,
+        "idle_share_percent": b.idle_share_percent,
+        "run_load_percent": b.run_load_percent,
+        "during_run_time_s": b.during_run_time_s,
+        "blocking_us": b.blocking_us,
+    })
+}
+
 /// The report as a table.
 pub fn to_text(load: &BusLoad) -> String {
     let s = &load.setup;
@@ -350,6 +489,28 @@ mod tests {
         .unwrap();
         assert!(fd.cycle_load_percent < classic.cycle_load_percent);
         assert!(fd.cycle.iter().all(|f| f.data_bits > 0));
+    }
+
+    #[test]
+    fn a_100_kib_block_download_counts_the_frames_the_transfer_sends() {
+        let load = compute(classic(500.0)).unwrap();
+        let b = block_download(&load, 100 * 1024);
+        // 14 629 segments of 7 bytes in 116 sub-blocks of 127 (the last of
+        // 24): the host's client sends 14 631 frames, the node 118.
+        assert_eq!((b.segments, b.sub_blocks), (14_629, 116));
+        assert_eq!((b.requests, b.responses), (14_631, 118));
+        // Worst-case stuffing of an 8-byte frame is at most the 135-bit bound.
+        assert!(b.request_bits <= 135 && b.request_bits > 111, "{}", b.request_bits);
+        let bits = 14_631.0 * f64::from(b.request_bits) + 118.0 * f64::from(b.response_bits);
+        assert!((b.idle_time_s - bits * 1e-6).abs() < 1e-12);
+        // Next to a 500 Hz cycle it takes longer by the cycle's share.
+        let t = b.during_run_time_s.unwrap();
+        assert!((t * (1.0 - load.cycle_load_percent / 100.0) - b.idle_time_s).abs() < 1e-9);
+        assert!(block_download_text(&b).contains("14631 frames from the host"));
+        // A cycle that fills the bus leaves no room.
+        let full = compute(classic(2000.0)).unwrap();
+        assert!(full.cycle_load_percent > 100.0);
+        assert_eq!(block_download(&full, 1000).during_run_time_s, None);
     }
 
     #[test]

@@ -189,6 +189,18 @@ pub struct BuiltinRig {
 }
 
 impl BuiltinRig {
+    /// The rig with its nodes' files in `dir` ([`Rig::with_storage`]):
+    /// settings and flash outlive the rig; the bootloaders trust
+    /// `trusted_key`.
+    pub fn with_storage(
+        self,
+        dir: &std::path::Path,
+        trusted_key: [u8; 32],
+    ) -> Result<Self, pamrig_sim::program_store::FirmwareFileError> {
+        self.lock().rig.use_storage(dir, trusted_key)?;
+        Ok(self)
+    }
+
     /// The rig of `plant`, for a host that sends SYNC every `sync_period_s`.
     pub fn new(plant: &PlantFile, sync_period_s: f64) -> Self {
         let bus = VirtualBus::new(BusConfig {
@@ -1085,6 +1097,17 @@ impl Session {
         for _ in 0..2 {
             self.nmt(NmtCommandSpecifier::Stop, NmtTarget::All)?;
         }
+        self.link.settle()?;
+        Ok(())
+    }
+
+    /// Sends one NMT command to `node` alone and lets the link deliver it.
+    pub fn nmt_node(
+        &mut self,
+        command: NmtCommandSpecifier,
+        node: NodeId,
+    ) -> Result<(), SessionError> {
+        self.nmt(command, NmtTarget::Node(node))?;
         self.link.settle()?;
         Ok(())
     }

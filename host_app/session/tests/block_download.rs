@@ -29,14 +29,26 @@ fn image(len: usize) -> Vec<u8> {
     (0..len).map(|i| (i * 7 + i / 256) as u8).collect()
 }
 
+/// A signed image for a simulated node, `len` bytes in all.
+fn signed(len: usize) -> Vec<u8> {
+    let payload = image(len - pamrig_protocol::image::HEADER_LEN);
+    pamrig_sim::program_store::signed_image(
+        &pamrig_sim::program_store::DEV_SECRET_KEY,
+        "0.2.0",
+        [0x5A; 16],
+        &payload,
+    )
+    .unwrap()
+}
+
 fn node(id: u8) -> NodeId {
     NodeId::new(id).unwrap()
 }
 
 #[test]
-fn a_100_kib_image_arrives_byte_exact_in_the_nodes_program_store() {
+fn a_100_kib_image_arrives_byte_exact_in_the_nodes_update_slot() {
     let (mut s, sim) = booted();
-    let data = image(100 * 1024);
+    let data = signed(100 * 1024);
     // The plant's clock: on wire timing it advances to each frame's
     // arrival, so it measures the transfer's time on the bus.
     let plant_s = |sim: &SimHandle| sim.with(|r| r.plant().time_s());
@@ -63,10 +75,18 @@ fn a_100_kib_image_arrives_byte_exact_in_the_nodes_program_store() {
     );
     s.set_tap(None);
     let [tx_bits, rx_bits] = *bits.lock().unwrap();
-    let stored = sim.with(|r| r.program_store(1).unwrap().image().map(<[u8]>::to_vec));
-    assert_eq!(stored.as_deref(), Some(&data[..]));
-    // The other nodes' stores saw none of it.
-    assert!(sim.with(|r| r.program_store(0).unwrap().written().is_empty()));
+    // The update slot holds the image's signed header part and payload,
+    // verified and marked for the swap.
+    let slot = pamrig_sim::firmware::slot_bytes(&data);
+    let dfu = sim.with(|r| {
+        let at = pamrig_sim::firmware::ACTIVE_LEN;
+        r.firmware(1).unwrap().flash().bytes()[at..at + slot.len()].to_vec()
+    });
+    assert!(dfu == slot, "the update slot differs from the image");
+    let staged = sim.with(|r| r.firmware(1).unwrap().staged().map(|h| h.version_str().to_owned()));
+    assert_eq!(staged.as_deref(), Some("0.2.0"));
+    // The other nodes saw none of it.
+    assert!(sim.with(|r| r.firmware(0).unwrap().staged().is_none()));
     // Progress only grows, and ends at the total.
     assert!(calls.windows(2).all(|w| w[0].0 <= w[1].0));
     assert_eq!(calls.last(), Some(&(data.len(), data.len())));
@@ -74,9 +94,9 @@ fn a_100_kib_image_arrives_byte_exact_in_the_nodes_program_store() {
     // the initiate and the end: 14 631 requests, 118 responses.
     assert_eq!(tx, 14_631);
     assert!(rx >= 118, "{rx} frames received");
-    // The node identifies the image by its CRC.
+    // The node still runs (and identifies) its factory image until its reset.
     let id = upload(&mut s, node(2), 0x1F56, 1).unwrap();
-    assert_eq!(id, u32::from(Crc16::of(&data)).to_le_bytes());
+    assert_eq!(id, u32::from_be_bytes(*b"pamr").to_le_bytes());
     let status = upload(&mut s, node(2), 0x1F57, 1).unwrap();
     assert_eq!(status, 0u32.to_le_bytes());
     // At 1 Mbit/s the frames take a microsecond a bit; the simulated
@@ -102,13 +122,13 @@ fn a_download_while_operational_is_refused_in_words() {
     let (mut s, sim) = booted();
     s.start().unwrap();
     s.cycle().unwrap();
-    let e = block_download(&mut s, node(1), 0x1F50, 1, &image(1000), |_, _| {}).unwrap_err();
+    let e = block_download(&mut s, node(1), 0x1F50, 1, &signed(1000), |_, _| {}).unwrap_err();
     assert_eq!(e.abort_code(), Some(AbortCode::DEVICE_STATE));
     assert_eq!(
         e.to_string(),
         "node 1, 1F50:1: SDO abort 0x08000022 (data cannot be transferred or stored because of the present device state)"
     );
-    assert!(sim.with(|r| r.program_store(0).unwrap().written().is_empty()));
+    assert!(sim.with(|r| r.firmware(0).unwrap().staged().is_none()));
 }
 
 #[test]
@@ -121,7 +141,7 @@ fn an_image_too_large_for_the_store_is_an_abort_in_words() {
         "node 3, 1F50:1: SDO abort 0x05040005 (out of memory)"
     );
     // The node is free again: a small image goes through.
-    block_download(&mut s, node(3), 0x1F50, 1, &image(100), |_, _| {}).unwrap();
+    block_download(&mut s, node(3), 0x1F50, 1, &signed(300), |_, _| {}).unwrap();
 }
 
 #[test]
@@ -172,7 +192,7 @@ fn a_crc_mismatch_is_refused_by_the_node() {
             code: AbortCode::CRC
         })
     );
-    assert!(sim.with(|r| r.program_store(1).unwrap().image().is_none()));
+    assert!(sim.with(|r| r.firmware(1).unwrap().staged().is_none()));
     // The flash status says why: error code 3, CRC error.
     assert_eq!(
         upload(&mut s, node(2), 0x1F57, 1).unwrap(),

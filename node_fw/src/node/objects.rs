@@ -286,6 +286,21 @@ pub mod flash_error {
     /// Flash secured (write access denied): the store refused the download
     /// at its start (no store, an image too large).
     pub const SECURED: u8 = 7;
+    /// Data format unknown: the store refused the image itself (not a
+    /// pamrig image, for another board, too large).
+    pub const FORMAT: u8 = 2;
+    /// Manufacturer-specific (64): the image's signature does not verify
+    /// against the bootloader's key.
+    pub const SIGNATURE: u8 = 64;
+}
+
+/// What a refusal of the store says in the flash status (0x1F57).
+fn refusal_flash_error(code: AbortCode) -> u8 {
+    match code {
+        AbortCode::INVALID_VALUE | AbortCode::OUT_OF_MEMORY => flash_error::FORMAT,
+        AbortCode::CANNOT_STORE => flash_error::SIGNATURE,
+        _ => flash_error::WRITE,
+    }
 }
 
 /// The node's dictionary with its program store: what the SDO server is
@@ -298,12 +313,24 @@ struct WithProgram<'a> {
 
 impl Dictionary for WithProgram<'_> {
     fn read(&self, entry: &Entry, out: &mut [u8; MAX_VALUE_LEN]) -> Result<usize, AbortCode> {
-        if entry.key == Key::ProgramSoftwareId {
-            let id = self.sink.software_id().to_le_bytes();
-            for (o, b) in out.iter_mut().zip(&id) {
+        let copy = |bytes: &[u8], out: &mut [u8; MAX_VALUE_LEN]| {
+            let n = bytes.len().min(MAX_VALUE_LEN);
+            for (o, b) in out.iter_mut().zip(bytes).take(n) {
                 *o = *b;
             }
-            return Ok(id.len());
+            n
+        };
+        // The running image's identity, where the store knows it.
+        let text = match (entry.index, entry.subindex) {
+            (0x100A, 0) => self.sink.software_version(),
+            (0x1009, 0) => self.sink.hardware_version(),
+            _ => None,
+        };
+        if let Some(text) = text {
+            return Ok(copy(text.as_bytes(), out));
+        }
+        if entry.key == Key::ProgramSoftwareId {
+            return Ok(copy(&self.sink.software_id().to_le_bytes(), out));
         }
         self.node.read(entry, out)
     }
@@ -338,6 +365,17 @@ impl Dictionary for WithProgram<'_> {
     }
 }
 
+impl WithProgram<'_> {
+    /// The store refused the image (its data or its end): the flash status
+    /// says why, and an EMCY carries the abort code the client is sent.
+    fn refused(&mut self, code: AbortCode) {
+        self.node.flash_error = refusal_flash_error(code);
+        let [a, b, c, d] = code.0.to_le_bytes();
+        self.node
+            .emergency_data(ErrorCode::PROGRAM_REFUSED, [a, b], [c, d]);
+    }
+}
+
 impl ProgramSink for WithProgram<'_> {
     fn begin(&mut self, size: Option<u32>) -> Result<(), AbortCode> {
         self.node.flash_error = flash_error::NO_VALID_PROGRAM;
@@ -349,16 +387,16 @@ impl ProgramSink for WithProgram<'_> {
     fn write(&mut self, offset: u32, bytes: &[u8]) -> Result<(), AbortCode> {
         self.sink
             .write(offset, bytes)
-            .inspect_err(|_| self.node.flash_error = flash_error::WRITE)
+            .inspect_err(|&code| self.refused(code))
     }
 
     fn finish(&mut self, len: u32, crc_ok: bool) -> Result<(), AbortCode> {
         let r = self.sink.finish(len, crc_ok);
-        self.node.flash_error = match (&r, crc_ok) {
-            (Err(_), _) => flash_error::WRITE,
-            (Ok(()), false) => flash_error::CRC,
-            (Ok(()), true) => flash_error::NONE,
-        };
+        match (r, crc_ok) {
+            (Err(code), _) => self.refused(code),
+            (Ok(()), false) => self.node.flash_error = flash_error::CRC,
+            (Ok(()), true) => self.node.flash_error = flash_error::NONE,
+        }
         r
     }
 
