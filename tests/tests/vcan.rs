@@ -776,3 +776,124 @@ fn canopen_and_pamrig_node_configure_the_nodes_and_a_power_cycle_keeps_what_was_
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `pamrig node ARGS` (no interface), run to its end; it must succeed.
+fn pamrig_offline(args: &[&str]) -> Output {
+    let mut cmd = Command::new(bin("pamrig"));
+    cmd.arg("node").args(args);
+    let out = Proc::spawn("pamrig node", &mut cmd).wait(Duration::from_secs(30));
+    assert!(
+        out.status.success(),
+        "pamrig node {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+#[test]
+#[ignore = "needs vcan0: tests/vcan/vm.sh"]
+fn pamrig_node_flash_and_canopen_block_download_update_the_simulated_nodes() {
+    let dir = scratch("flash");
+    let p = |name: &str| dir.join(name).to_str().unwrap().to_owned();
+    let storage = p("storage");
+    // A lab's key and images: the simulated bootloaders trust its public half.
+    pamrig_offline(&["keygen", "--out", &p("lab.key")]);
+    pamrig_offline(&["keygen", "--out", &p("other.key")]);
+    std::fs::write(p("payload"), vec![0x5Au8; 10_000]).unwrap();
+    let sign = |key: &str, version: &str, out: &str| {
+        pamrig_offline(&[
+            "sign", "--key", &p(key), "--board", "sim", "--firmware-version", version,
+            "--build-id", "c0ffee02", &p("payload"), "--out", &p(out),
+        ]);
+    };
+    sign("lab.key", "0.2.0", "v2.img");
+    sign("lab.key", "0.3.0", "v3.img");
+    sign("other.key", "6.6.6", "forged.img");
+    let sim_args = [
+        "--realtime",
+        "--storage",
+        &storage,
+        "--trusted-key",
+        &p("lab.key.pub"),
+    ];
+    let (s, _rx) = serving_sim(&sim_args);
+
+    // pamrig node flash, watched by candump.
+    let dump = candump();
+    let refused = pamrig_node(&[
+        "flash", "--node", "2", &p("forged.img"), "--public-key", &p("lab.key.pub"),
+    ]);
+    assert!(!refused.status.success(), "a forged image was flashed");
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert!(stderr.contains("signature does not verify"), "{stderr}");
+    let started = Instant::now();
+    let flashed = pamrig_node(&[
+        "flash", "--node", "2", &p("v2.img"), "--public-key", &p("lab.key.pub"), "--json",
+    ]);
+    eprintln!(
+        "pamrig node flash took {:?}: {}{}",
+        started.elapsed(),
+        String::from_utf8_lossy(&flashed.stdout),
+        String::from_utf8_lossy(&flashed.stderr)
+    );
+    assert!(flashed.status.success(), "pamrig node flash failed");
+    let v = json(&flashed);
+    assert_eq!(v["firmware_version"], "0.2.0", "{v}");
+    assert_eq!(v["previous_version"], "0.1.0", "{v}");
+    assert_eq!(v["software_id"], "0xC0FFEE02", "{v}");
+    assert_eq!(v["kept"], true, "{v}");
+    let log = String::from_utf8_lossy(&dump.terminate().stdout).into_owned();
+    // candump saw the block transfer: the initiate with size and CRC
+    // (0xC6), the segments, the node's initiate answer (0xA4), its
+    // sub-block acknowledgements (0xA2) and the end (0xA1).
+    let frames = frames_of(&log);
+    let from = |id: &str, first: &str| {
+        frames
+            .iter()
+            .filter(|f| f.starts_with(&format!("{id}#{first}")))
+            .count()
+    };
+    let image_len = 128 + 10_000;
+    let segments = usize::div_ceil(image_len, 7);
+    let requests = frames.iter().filter(|f| f.starts_with("602#")).count();
+    assert_eq!(from("602", "C6"), 1, "no block download initiate");
+    assert_eq!(from("582", "A4"), 1, "no initiate answer");
+    assert!(from("582", "A2") >= segments.div_ceil(127), "too few acks");
+    assert_eq!(from("582", "A1"), 1, "no end answer");
+    assert!(requests >= segments + 2, "{requests} requests for {segments} segments");
+    eprintln!("candump: {requests} frames to node 2, {} block acks", from("582", "A2"));
+
+    // python-canopen's BlockDownloadStream: a forged image refused, then v3.
+    let python = std::env::var_os("PAMRIG_PYTHON").unwrap_or_else(|| "python3".into());
+    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("vcan/canopen_flash.py");
+    let out = Proc::spawn(
+        "canopen_flash.py",
+        Command::new(python).arg(&script).args([
+            "--iface", IFACE, "--node", "3", "--image", &p("v3.img"), "--version", "0.3.0",
+            "--forged", &p("forged.img"),
+        ]),
+    )
+    .wait(Duration::from_secs(120));
+    eprintln!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(out.status.success(), "canopen_flash.py failed");
+
+    // Power off and on: each node boots what its flash file holds.
+    drop(s);
+    let (_s, _rx) = serving_sim(&sim_args);
+    let list = pamrig_node(&["list", "--json"]);
+    assert!(list.status.success(), "{}", String::from_utf8_lossy(&list.stderr));
+    let versions: Vec<(u64, String)> = String::from_utf8_lossy(&list.stdout)
+        .lines()
+        .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap())
+        .map(|v| (v["node"].as_u64().unwrap(), v["software_version"].as_str().unwrap_or("?").to_owned()))
+        .collect();
+    assert_eq!(
+        versions,
+        [(1, "0.1.0".to_owned()), (2, "0.2.0".to_owned()), (3, "0.3.0".to_owned())]
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -233,3 +233,58 @@ fn keygen_sign_and_image_make_and_check_a_signed_image() {
     assert!(!ok && err.contains("not a public key"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn flash_updates_a_built_in_node_kept_in_a_storage_directory_and_refuses_in_words() {
+    let dir = scratch("flash");
+    let path = |name: &str| dir.join(name).to_str().unwrap().to_owned();
+    assert!(pamrig(&["node", "keygen", "--out", &path("lab.key")]).0);
+    assert!(pamrig(&["node", "keygen", "--out", &path("other.key")]).0);
+    std::fs::write(path("payload.bin"), vec![0x33u8; 5000]).unwrap();
+    let sign = |key: &str, board: &str, out: &str| {
+        let (ok, _, err) = pamrig(&[
+            "node", "sign", "--key", &path(key), "--board", board, "--firmware-version", "0.2.0",
+            "--build-id", "0badc0de", &path("payload.bin"), "--out", &path(out),
+        ]);
+        assert!(ok, "{err}");
+    };
+    sign("lab.key", "sim", "v2.pfw");
+    sign("other.key", "sim", "forged.pfw");
+    sign("lab.key", "nucleo-g474", "board.pfw");
+    let storage = path("storage");
+    let flash = |file: &str, extra: &[&str]| {
+        let mut args = vec![
+            "node", "flash", "--node", "2", file, "--public-key", "",
+            "--storage", &storage, "--trusted-key", "",
+        ];
+        let key = path("lab.key.pub");
+        args[6] = &key;
+        args[10] = &key;
+        args.extend_from_slice(extra);
+        pamrig(&args)
+    };
+    let (ok, _, err) = flash(&path("forged.pfw"), &[]);
+    assert!(!ok && err.contains("refused before sending a byte"), "{err}");
+    let (ok, _, err) = flash(&path("board.pfw"), &[]);
+    assert!(
+        !ok && err.contains("the image is for the nucleo-g474 board, node 2 is a sim node"),
+        "{err}"
+    );
+    let (ok, _, err) = flash(&path("payload.bin"), &[]);
+    assert!(!ok && err.contains("not a pamrig firmware image"), "{err}");
+    let (ok, out, err) = flash(&path("v2.pfw"), &[]);
+    assert!(ok, "{err}");
+    assert!(
+        out.contains("node 2: firmware 0.1.0 -> 0.2.0 (software id 0x0BADC0DE)")
+            && out.contains("the image is kept"),
+        "{out}"
+    );
+    // Plain progress lines when stderr is no terminal.
+    assert!(err.contains("flashing: 5128 of 5128 bytes (100%)"), "{err}");
+    // The next command boots the rig from the same directory.
+    let (ok, out, err) = pamrig(&["node", "get", "--node", "2", "100A", "--storage", &storage]);
+    assert!(ok, "{err}");
+    assert!(out.contains("0.2.0"), "{out}");
+    let (ok, out, _) = pamrig(&["node", "get", "--node", "1", "100A", "--storage", &storage]);
+    assert!(ok && out.contains("0.1.0"), "{out}");
+}
