@@ -110,7 +110,9 @@ pub enum FirmwareFileError {
         source: std::io::Error,
     },
     /// It is not a simulated node's flash.
-    #[error("{path}: {len} bytes, not a simulated node's flash ({expected} bytes); move it away to start from the factory image")]
+    #[error(
+        "{path}: {len} bytes, not a simulated node's flash ({expected} bytes); move it away to start from the factory image"
+    )]
     Length {
         /// The file.
         path: PathBuf,

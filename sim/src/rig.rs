@@ -485,7 +485,11 @@ impl Rig {
                 }
             }
             // Program control asked for a reset: its answer is out.
-            if self.firmware.get_mut(i).is_some_and(NodeFirmware::take_reset_request) {
+            if self
+                .firmware
+                .get_mut(i)
+                .is_some_and(NodeFirmware::take_reset_request)
+            {
                 self.reset_node(i, false);
             }
         }

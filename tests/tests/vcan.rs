@@ -802,8 +802,18 @@ fn pamrig_node_flash_and_canopen_block_download_update_the_simulated_nodes() {
     std::fs::write(p("payload"), vec![0x5Au8; 10_000]).unwrap();
     let sign = |key: &str, version: &str, out: &str| {
         pamrig_offline(&[
-            "sign", "--key", &p(key), "--board", "sim", "--firmware-version", version,
-            "--build-id", "c0ffee02", &p("payload"), "--out", &p(out),
+            "sign",
+            "--key",
+            &p(key),
+            "--board",
+            "sim",
+            "--firmware-version",
+            version,
+            "--build-id",
+            "c0ffee02",
+            &p("payload"),
+            "--out",
+            &p(out),
         ]);
     };
     sign("lab.key", "0.2.0", "v2.img");
@@ -821,14 +831,25 @@ fn pamrig_node_flash_and_canopen_block_download_update_the_simulated_nodes() {
     // pamrig node flash, watched by candump.
     let dump = candump();
     let refused = pamrig_node(&[
-        "flash", "--node", "2", &p("forged.img"), "--public-key", &p("lab.key.pub"),
+        "flash",
+        "--node",
+        "2",
+        &p("forged.img"),
+        "--public-key",
+        &p("lab.key.pub"),
     ]);
     assert!(!refused.status.success(), "a forged image was flashed");
     let stderr = String::from_utf8_lossy(&refused.stderr);
     assert!(stderr.contains("signature does not verify"), "{stderr}");
     let started = Instant::now();
     let flashed = pamrig_node(&[
-        "flash", "--node", "2", &p("v2.img"), "--public-key", &p("lab.key.pub"), "--json",
+        "flash",
+        "--node",
+        "2",
+        &p("v2.img"),
+        "--public-key",
+        &p("lab.key.pub"),
+        "--json",
     ]);
     eprintln!(
         "pamrig node flash took {:?}: {}{}",
@@ -860,8 +881,14 @@ fn pamrig_node_flash_and_canopen_block_download_update_the_simulated_nodes() {
     assert_eq!(from("582", "A4"), 1, "no initiate answer");
     assert!(from("582", "A2") >= segments.div_ceil(127), "too few acks");
     assert_eq!(from("582", "A1"), 1, "no end answer");
-    assert!(requests >= segments + 2, "{requests} requests for {segments} segments");
-    eprintln!("candump: {requests} frames to node 2, {} block acks", from("582", "A2"));
+    assert!(
+        requests >= segments + 2,
+        "{requests} requests for {segments} segments"
+    );
+    eprintln!(
+        "candump: {requests} frames to node 2, {} block acks",
+        from("582", "A2")
+    );
 
     // python-canopen's BlockDownloadStream: a forged image refused, then v3.
     let python = std::env::var_os("PAMRIG_PYTHON").unwrap_or_else(|| "python3".into());
@@ -869,8 +896,16 @@ fn pamrig_node_flash_and_canopen_block_download_update_the_simulated_nodes() {
     let out = Proc::spawn(
         "canopen_flash.py",
         Command::new(python).arg(&script).args([
-            "--iface", IFACE, "--node", "3", "--image", &p("v3.img"), "--version", "0.3.0",
-            "--forged", &p("forged.img"),
+            "--iface",
+            IFACE,
+            "--node",
+            "3",
+            "--image",
+            &p("v3.img"),
+            "--version",
+            "0.3.0",
+            "--forged",
+            &p("forged.img"),
         ]),
     )
     .wait(Duration::from_secs(120));
@@ -885,15 +920,28 @@ fn pamrig_node_flash_and_canopen_block_download_update_the_simulated_nodes() {
     drop(s);
     let (_s, _rx) = serving_sim(&sim_args);
     let list = pamrig_node(&["list", "--json"]);
-    assert!(list.status.success(), "{}", String::from_utf8_lossy(&list.stderr));
+    assert!(
+        list.status.success(),
+        "{}",
+        String::from_utf8_lossy(&list.stderr)
+    );
     let versions: Vec<(u64, String)> = String::from_utf8_lossy(&list.stdout)
         .lines()
         .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap())
-        .map(|v| (v["node"].as_u64().unwrap(), v["software_version"].as_str().unwrap_or("?").to_owned()))
+        .map(|v| {
+            (
+                v["node"].as_u64().unwrap(),
+                v["software_version"].as_str().unwrap_or("?").to_owned(),
+            )
+        })
         .collect();
     assert_eq!(
         versions,
-        [(1, "0.1.0".to_owned()), (2, "0.2.0".to_owned()), (3, "0.3.0".to_owned())]
+        [
+            (1, "0.1.0".to_owned()),
+            (2, "0.2.0".to_owned()),
+            (3, "0.3.0".to_owned())
+        ]
     );
     let _ = std::fs::remove_dir_all(&dir);
 }

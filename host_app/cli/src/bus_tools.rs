@@ -78,7 +78,9 @@ pub(crate) fn busload(args: &BusloadArgs, mut out: StdoutLock<'_>) -> anyhow::Re
     };
     let load = busload_report::compute(setup)?;
     if args.fd && args.block_download.is_some() {
-        anyhow::bail!("--block-download is for classic CAN: the SDO block transfer sends 8-byte classic frames");
+        anyhow::bail!(
+            "--block-download is for classic CAN: the SDO block transfer sends 8-byte classic frames"
+        );
     }
     let block = args
         .block_download

@@ -305,7 +305,8 @@ pub(crate) fn flash(
     };
     let done = flash(session, spec, |sent, total| progress.update(sent, total));
     progress.finish();
-    let done = done.with_context(|| format!("flashing {} into node {}", args.file.display(), args.node))?;
+    let done =
+        done.with_context(|| format!("flashing {} into node {}", args.file.display(), args.node))?;
     if args.json {
         let v = serde_json::json!({
             "node": args.node.get(),

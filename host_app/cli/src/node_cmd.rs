@@ -150,7 +150,9 @@ fn open_session(args: &NodeArgs) -> anyhow::Result<Session> {
                     .with_context(|| format!("creating {}", dir.display()))?;
                 rig = rig.with_storage(dir, key)?;
             } else if args.trusted_key.is_some() {
-                bail!("--trusted-key needs --storage DIR: without it the built-in rig ends with the command");
+                bail!(
+                    "--trusted-key needs --storage DIR: without it the built-in rig ends with the command"
+                );
             }
             let mut s = Session::new(Box::new(rig), Supervision::default());
             s.boot(1.0).context("booting the built-in rig")?;

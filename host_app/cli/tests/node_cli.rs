@@ -243,8 +243,19 @@ fn flash_updates_a_built_in_node_kept_in_a_storage_directory_and_refuses_in_word
     std::fs::write(path("payload.bin"), vec![0x33u8; 5000]).unwrap();
     let sign = |key: &str, board: &str, out: &str| {
         let (ok, _, err) = pamrig(&[
-            "node", "sign", "--key", &path(key), "--board", board, "--firmware-version", "0.2.0",
-            "--build-id", "0badc0de", &path("payload.bin"), "--out", &path(out),
+            "node",
+            "sign",
+            "--key",
+            &path(key),
+            "--board",
+            board,
+            "--firmware-version",
+            "0.2.0",
+            "--build-id",
+            "0badc0de",
+            &path("payload.bin"),
+            "--out",
+            &path(out),
         ]);
         assert!(ok, "{err}");
     };
@@ -254,8 +265,17 @@ fn flash_updates_a_built_in_node_kept_in_a_storage_directory_and_refuses_in_word
     let storage = path("storage");
     let flash = |file: &str, extra: &[&str]| {
         let mut args = vec![
-            "node", "flash", "--node", "2", file, "--public-key", "",
-            "--storage", &storage, "--trusted-key", "",
+            "node",
+            "flash",
+            "--node",
+            "2",
+            file,
+            "--public-key",
+            "",
+            "--storage",
+            &storage,
+            "--trusted-key",
+            "",
         ];
         let key = path("lab.key.pub");
         args[6] = &key;
@@ -264,7 +284,10 @@ fn flash_updates_a_built_in_node_kept_in_a_storage_directory_and_refuses_in_word
         pamrig(&args)
     };
     let (ok, _, err) = flash(&path("forged.pfw"), &[]);
-    assert!(!ok && err.contains("refused before sending a byte"), "{err}");
+    assert!(
+        !ok && err.contains("refused before sending a byte"),
+        "{err}"
+    );
     let (ok, _, err) = flash(&path("board.pfw"), &[]);
     assert!(
         !ok && err.contains("the image is for the nucleo-g474 board, node 2 is a sim node"),

@@ -167,7 +167,10 @@ fn an_image_signed_with_another_key_is_refused_by_the_host_and_by_the_node() {
     // The host refuses it before a frame is sent.
     let sent = s.stats().frames_tx;
     let e = flash(&mut s, spec(&forged, Some(&key), true), |_, _| {}).unwrap_err();
-    assert!(matches!(e, FlashError::Signature(ImageError::Signature)), "{e}");
+    assert!(
+        matches!(e, FlashError::Signature(ImageError::Signature)),
+        "{e}"
+    );
     assert_eq!(
         e.to_string(),
         "the image is refused before sending a byte: the signature does not verify against the trusted public key"
@@ -201,14 +204,17 @@ fn an_image_signed_with_another_key_is_refused_by_the_host_and_by_the_node() {
     let [a, b, c, d] = AbortCode::CANNOT_STORE.0.to_le_bytes();
     let emcys = emcys.lock().unwrap().clone();
     assert!(
-        emcys
-            .iter()
-            .any(|(n, code, data)| *n == 2 && *code == ErrorCode::PROGRAM_REFUSED && data[1..] == [a, b, c, d]),
+        emcys.iter().any(|(n, code, data)| *n == 2
+            && *code == ErrorCode::PROGRAM_REFUSED
+            && data[1..] == [a, b, c, d]),
         "{emcys:?}"
     );
     // The flash status says why (manufacturer code 64: signature), and
     // the node runs its old image, before and after a reset.
-    assert_eq!(upload(&mut s, node(2), 0x1F57, 1).unwrap(), (64u32 << 1).to_le_bytes());
+    assert_eq!(
+        upload(&mut s, node(2), 0x1F57, 1).unwrap(),
+        (64u32 << 1).to_le_bytes()
+    );
     let before = boot_ups(&s, 2);
     s.reset_node(2).unwrap();
     await_boot_up(&mut s, 2, before);
@@ -220,8 +226,16 @@ fn an_image_signed_with_another_key_is_refused_by_the_host_and_by_the_node() {
 fn the_host_refuses_a_non_image_and_an_image_for_another_board_in_words() {
     let (mut s, _sim) = booted();
     let key = dev_public_key();
-    let e = flash(&mut s, spec(b"#!/bin/sh\necho hello\n", Some(&key), true), |_, _| {}).unwrap_err();
-    assert!(e.to_string().starts_with("not a pamrig firmware image"), "{e}");
+    let e = flash(
+        &mut s,
+        spec(b"#!/bin/sh\necho hello\n", Some(&key), true),
+        |_, _| {},
+    )
+    .unwrap_err();
+    assert!(
+        e.to_string().starts_with("not a pamrig firmware image"),
+        "{e}"
+    );
     // A board image, well signed, is for the NUCLEO board, not this node.
     let payload = vec![0u8; 1000];
     let mut header = ImageHeader {
@@ -242,7 +256,10 @@ fn the_host_refuses_a_non_image_and_an_image_for_another_board_in_words() {
     // The node refuses it too, by its header, with "invalid value".
     let e = block_download(&mut s, node(2), 0x1F50, 1, &board_image, |_, _| {}).unwrap_err();
     assert_eq!(e.abort_code(), Some(AbortCode::INVALID_VALUE), "{e}");
-    assert_eq!(upload(&mut s, node(2), 0x1F57, 1).unwrap(), (2u32 << 1).to_le_bytes());
+    assert_eq!(
+        upload(&mut s, node(2), 0x1F57, 1).unwrap(),
+        (2u32 << 1).to_le_bytes()
+    );
 }
 
 #[test]
@@ -253,16 +270,29 @@ fn an_operational_node_is_refused_in_words() {
         s.cycle().unwrap();
     }
     let image = new_image(&DEV_SECRET_KEY, 1_000);
-    let e = flash(&mut s, spec(&image, Some(&dev_public_key()), true), |_, _| {}).unwrap_err();
+    let e = flash(
+        &mut s,
+        spec(&image, Some(&dev_public_key()), true),
+        |_, _| {},
+    )
+    .unwrap_err();
     assert!(matches!(e, FlashError::Operational(_)), "{e}");
-    assert!(e.to_string().contains("a flash during a run is refused"), "{e}");
+    assert!(
+        e.to_string().contains("a flash during a run is refused"),
+        "{e}"
+    );
 }
 
 #[test]
 fn a_new_image_that_never_reaches_booted_is_rolled_back_at_the_next_reset() {
     let (mut s, sim) = booted();
     let image = new_image(&DEV_SECRET_KEY, 5_000);
-    let done = flash(&mut s, spec(&image, Some(&dev_public_key()), false), |_, _| {}).unwrap();
+    let done = flash(
+        &mut s,
+        spec(&image, Some(&dev_public_key()), false),
+        |_, _| {},
+    )
+    .unwrap();
     assert_eq!(done.version, "0.2.0");
     assert!(!done.confirmed);
     assert_eq!(running(&sim, 1), Some(("0.2.0".to_owned(), Boot::Trial)));
@@ -271,14 +301,22 @@ fn a_new_image_that_never_reaches_booted_is_rolled_back_at_the_next_reset() {
     s.reset_node(2).unwrap();
     await_boot_up(&mut s, 2, before);
     let factory = env!("CARGO_PKG_VERSION");
-    assert_eq!(running(&sim, 1), Some((factory.to_owned(), Boot::RolledBack)));
+    assert_eq!(
+        running(&sim, 1),
+        Some((factory.to_owned(), Boot::RolledBack))
+    );
     assert_eq!(version_over_sdo(&mut s, 2), factory);
     assert_eq!(
         upload(&mut s, node(2), 0x1F56, 1).unwrap(),
         u32::from_be_bytes(*b"pamr").to_le_bytes()
     );
     // Flashed again and started this time: kept across a reset.
-    flash(&mut s, spec(&image, Some(&dev_public_key()), true), |_, _| {}).unwrap();
+    flash(
+        &mut s,
+        spec(&image, Some(&dev_public_key()), true),
+        |_, _| {},
+    )
+    .unwrap();
     let before = boot_ups(&s, 2);
     s.reset_node(2).unwrap();
     await_boot_up(&mut s, 2, before);
@@ -327,14 +365,21 @@ fn a_power_cut_at_every_sixteenth_of_the_transfer_and_of_the_swap_leaves_a_node_
         await_boot_up(&mut s, 2, before);
         (o1 - o0, flash_ops(&sim) - o1)
     };
-    assert!(transfer_ops > 16 && swap_ops > 16, "{transfer_ops} {swap_ops}");
+    assert!(
+        transfer_ops > 16 && swap_ops > 16,
+        "{transfer_ops} {swap_ops}"
+    );
     for k in 0..16u64 {
         // A cut during the transfer: the transfer fails, the old image boots.
         let (mut s, sim) = booted();
         cut_after(&sim, transfer_ops * k / 16);
         assert!(block_download(&mut s, node(2), 0x1F50, 1, &image, |_, _| {}).is_err());
         power_back(&mut s, &sim);
-        assert_eq!(running(&sim, 1).unwrap().0, factory, "cut at {k}/16 of the transfer");
+        assert_eq!(
+            running(&sim, 1).unwrap().0,
+            factory,
+            "cut at {k}/16 of the transfer"
+        );
         assert_eq!(version_over_sdo(&mut s, 2), factory);
 
         // A cut during the swap: the node stays silent until the power is
@@ -376,7 +421,12 @@ fn a_flash_outlives_the_rig_in_its_storage_directory() {
     };
     let image = new_image(&DEV_SECRET_KEY, 4_000);
     let mut s = open();
-    flash(&mut s, spec(&image, Some(&dev_public_key()), true), |_, _| {}).unwrap();
+    flash(
+        &mut s,
+        spec(&image, Some(&dev_public_key()), true),
+        |_, _| {},
+    )
+    .unwrap();
     drop(s);
     // No temporary file is left beside the flash files.
     let mut names: Vec<String> = std::fs::read_dir(&dir)
@@ -396,7 +446,8 @@ fn a_flash_outlives_the_rig_in_its_storage_directory() {
         .err()
         .unwrap();
     assert!(
-        e.to_string().contains("7 bytes, not a simulated node's flash"),
+        e.to_string()
+            .contains("7 bytes, not a simulated node's flash"),
         "{e}"
     );
     let _ = std::fs::remove_dir_all(&dir);

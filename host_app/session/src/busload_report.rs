@@ -252,8 +252,8 @@ pub fn block_download(load: &BusLoad, bytes: usize) -> BlockDownloadLoad {
     };
     let request_bits = bits(MessageKind::SdoRequest);
     let response_bits = bits(MessageKind::SdoResponse);
-    let total_bits = requests as f64 * f64::from(request_bits)
-        + responses as f64 * f64::from(response_bits);
+    let total_bits =
+        requests as f64 * f64::from(request_bits) + responses as f64 * f64::from(response_bits);
     let idle_time_s = total_bits / s.bitrate_bps;
     let frames = (requests + responses) as f64;
     // The heartbeats lose arbitration to the SDO: only the cycle's frames
@@ -500,7 +500,11 @@ mod tests {
         assert_eq!((b.segments, b.sub_blocks), (14_629, 116));
         assert_eq!((b.requests, b.responses), (14_631, 118));
         // Worst-case stuffing of an 8-byte frame is at most the 135-bit bound.
-        assert!(b.request_bits <= 135 && b.request_bits > 111, "{}", b.request_bits);
+        assert!(
+            b.request_bits <= 135 && b.request_bits > 111,
+            "{}",
+            b.request_bits
+        );
         let bits = 14_631.0 * f64::from(b.request_bits) + 118.0 * f64::from(b.response_bits);
         assert!((b.idle_time_s - bits * 1e-6).abs() < 1e-12);
         // Next to a 500 Hz cycle it takes longer by the cycle's share.

@@ -54,7 +54,9 @@ pub enum FlashError {
     )]
     Operational(NodeId),
     /// The node's hardware version is no pamrig board's.
-    #[error("node {node} reports hardware version {hardware:?}, no pamrig board's: no image is sent")]
+    #[error(
+        "node {node} reports hardware version {hardware:?}, no pamrig board's: no image is sent"
+    )]
     UnknownBoard {
         /// The node.
         node: NodeId,
@@ -94,7 +96,9 @@ pub enum FlashError {
         waited_s: f64,
     },
     /// The node runs another image than the one sent.
-    #[error("node {node} runs firmware {found:?} (software id 0x{found_id:08X}) after the reset, not {expected:?} (0x{expected_id:08X})")]
+    #[error(
+        "node {node} runs firmware {found:?} (software id 0x{found_id:08X}) after the reset, not {expected:?} (0x{expected_id:08X})"
+    )]
     Version {
         /// The node.
         node: NodeId,
@@ -217,10 +221,11 @@ pub fn flash(
         return Err(FlashError::Operational(node));
     }
     let hardware = text(&upload(session, node, 0x1009, 0)?);
-    let board = Board::from_hardware_version(&hardware).ok_or_else(|| FlashError::UnknownBoard {
-        node,
-        hardware: hardware.clone(),
-    })?;
+    let board =
+        Board::from_hardware_version(&hardware).ok_or_else(|| FlashError::UnknownBoard {
+            node,
+            hardware: hardware.clone(),
+        })?;
     if board != header.board {
         return Err(FlashError::WrongBoard {
             node,

@@ -83,7 +83,12 @@ fn a_100_kib_image_arrives_byte_exact_in_the_nodes_update_slot() {
         r.firmware(1).unwrap().flash().bytes()[at..at + slot.len()].to_vec()
     });
     assert!(dfu == slot, "the update slot differs from the image");
-    let staged = sim.with(|r| r.firmware(1).unwrap().staged().map(|h| h.version_str().to_owned()));
+    let staged = sim.with(|r| {
+        r.firmware(1)
+            .unwrap()
+            .staged()
+            .map(|h| h.version_str().to_owned())
+    });
     assert_eq!(staged.as_deref(), Some("0.2.0"));
     // The other nodes saw none of it.
     assert!(sim.with(|r| r.firmware(0).unwrap().staged().is_none()));
