@@ -86,16 +86,19 @@ pub fn signed_image(
 }
 
 /// The image a simulated node leaves the factory with: this crate's
-/// version, signed with the development key.
-pub fn factory_image() -> Vec<u8> {
-    let version = env!("CARGO_PKG_VERSION");
-    signed_image(
-        &DEV_SECRET_KEY,
-        version,
-        FACTORY_BUILD_ID,
-        &firmware_payload(version),
-    )
-    .unwrap_or_default()
+/// version, signed with the development key (made once per process).
+pub fn factory_image() -> &'static [u8] {
+    static IMAGE: std::sync::OnceLock<Vec<u8>> = std::sync::OnceLock::new();
+    IMAGE.get_or_init(|| {
+        let version = env!("CARGO_PKG_VERSION");
+        signed_image(
+            &DEV_SECRET_KEY,
+            version,
+            FACTORY_BUILD_ID,
+            &firmware_payload(version),
+        )
+        .unwrap_or_default()
+    })
 }
 
 /// A node's flash file could not be used.
@@ -166,7 +169,7 @@ pub struct NodeFirmware {
 impl NodeFirmware {
     /// A node fresh from the factory, trusting `trusted_key`, kept in memory.
     pub fn factory(trusted_key: [u8; 32]) -> Self {
-        let flash = NodeFlash::factory(&factory_image()).unwrap_or_else(|_| NodeFlash::erased());
+        let flash = NodeFlash::factory(factory_image()).unwrap_or_else(|_| NodeFlash::erased());
         Self::on_flash(flash, trusted_key, None)
     }
 
@@ -209,7 +212,7 @@ impl NodeFirmware {
                 })?
             }
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
-                NodeFlash::factory(&factory_image()).unwrap_or_else(|_| NodeFlash::erased())
+                NodeFlash::factory(factory_image()).unwrap_or_else(|_| NodeFlash::erased())
             }
             Err(e) => return Err(io(e)),
         };

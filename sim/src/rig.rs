@@ -147,7 +147,10 @@ fn is_sync(frame: &CanAnyFrame) -> bool {
 /// Whether a frame is an NMT reset node addressed to `node`.
 fn is_reset_node(frame: &CanAnyFrame, node: NodeId) -> bool {
     use pamrig_protocol::{Message, NmtCommandSpecifier};
-    if matches!(frame, CanAnyFrame::Error(_)) {
+    let nmt = MessageKind::Nmt.cob_base();
+    if matches!(frame, CanAnyFrame::Error(_))
+        || !matches!(frame.id(), Id::Standard(s) if s.as_raw() == nmt)
+    {
         return false;
     }
     matches!(
