@@ -69,11 +69,16 @@ fn a_power_cut_and_a_crash_at_every_sixteenth_leave_a_file_that_boots() {
         // old image, and the node takes the image again afterwards.
         std::fs::remove_file(&path).unwrap();
         let mut fw = NodeFirmware::load(&path, key).unwrap();
-        fw.flash_mut().power_fails_after(Some(transfer_ops * k / 16));
+        fw.flash_mut()
+            .power_fails_after(Some(transfer_ops * k / 16));
         assert_eq!(download(&mut fw, &new), Err(AbortCode::GENERAL), "{k}");
         drop(fw);
         let mut fw = NodeFirmware::load(&path, key).unwrap();
-        assert_eq!(version(&fw), (factory.clone(), Boot::Normal), "transfer {k}/16");
+        assert_eq!(
+            version(&fw),
+            (factory.clone(), Boot::Normal),
+            "transfer {k}/16"
+        );
         download(&mut fw, &new).unwrap();
 
         // A cut during the swap, the process gone: the next start goes on
@@ -82,11 +87,19 @@ fn a_power_cut_and_a_crash_at_every_sixteenth_leave_a_file_that_boots() {
         assert!(fw.reboot(false).is_err(), "the swap ended before {k}/16");
         drop(fw);
         let fw = NodeFirmware::load(&path, key).unwrap();
-        assert_eq!(version(&fw), ("0.2.0".to_owned(), Boot::Trial), "swap {k}/16");
+        assert_eq!(
+            version(&fw),
+            ("0.2.0".to_owned(), Boot::Trial),
+            "swap {k}/16"
+        );
         // Never started by the host: the next start rolls it back.
         drop(fw);
         let fw = NodeFirmware::load(&path, key).unwrap();
-        assert_eq!(version(&fw), (factory.clone(), Boot::RolledBack), "revert {k}/16");
+        assert_eq!(
+            version(&fw),
+            (factory.clone(), Boot::RolledBack),
+            "revert {k}/16"
+        );
     }
     // Nothing but the flash file is left in the directory.
     let names: Vec<String> = std::fs::read_dir(&dir)
@@ -113,10 +126,7 @@ fn an_image_marked_booted_survives_the_restart_and_a_bad_file_is_refused() {
     drop(fw);
     std::fs::write(&path, vec![0u8; 100]).unwrap();
     let e = NodeFirmware::load(&path, key).unwrap_err().to_string();
-    assert!(
-        e.contains("100 bytes, not a simulated node's flash"),
-        "{e}"
-    );
+    assert!(e.contains("100 bytes, not a simulated node's flash"), "{e}");
     // An erased flash of the right length holds no image to boot.
     std::fs::write(&path, vec![0xFFu8; pamrig_sim::firmware::FLASH_LEN]).unwrap();
     let e = NodeFirmware::load(&path, key).unwrap_err().to_string();
