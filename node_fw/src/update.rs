@@ -16,7 +16,9 @@
 //! Nothing here allocates; the page buffer is `PAGE` bytes.
 
 use embassy_boot::{BlockingFirmwareUpdater, FirmwareUpdaterError, State};
-use embedded_storage::nor_flash::NorFlash;
+use embedded_storage::nor_flash::{
+    ErrorType, NorFlash, NorFlashError, NorFlashErrorKind, ReadNorFlash,
+};
 use pamrig_protocol::AbortCode;
 use pamrig_protocol::image::{Board, HEADER_LEN, ImageError, ImageHeader, SIGNED_HEADER_LEN};
 
@@ -281,112 +283,153 @@ impl<const PAGE: usize> ImageWriter<PAGE> {
     }
 }
 
-/// Bit 0 of 0x1F57 (flash status): a download is in progress.
-pub const FLASH_STATUS_IN_PROGRESS: u32 = 1;
-/// The CiA 302-3 flash status value of "no valid program" (bits 1..7 = 2).
-const FLASH_STATUS_NO_PROGRAM: u32 = 2 << 1;
-/// ... of "data format error or data CRC error" (bits 1..7 = 5).
-const FLASH_STATUS_FORMAT: u32 = 5 << 1;
-/// ... of "general error".
-const FLASH_STATUS_GENERAL: u32 = 6 << 1;
-
 /// A program store over embassy-boot's update slot: a program download
-/// goes to the slot through an [`ImageWriter`], is verified at its end,
-/// and `Start` (0x1F51 = 1) asks for the reset that swaps it in
-/// ([`SlotStore::take_reset`]). Its software identification (0x1F56) is
-/// given by the running image.
+/// goes to the slot through an [`ImageWriter`] and is verified at its end
+/// (the image is then *staged*: marked to be swapped in at the next reset).
+///
+/// - A download while the running image is on trial is refused: it must
+///   be marked booted first.
+/// - A new download, or `Clear` (0x1F51 = 3), un-marks a staged image.
+/// - `Start` and `Reset` (0x1F51 = 1, 2) ask for the reset that runs the
+///   bootloader ([`SlotStore::take_reset`]): it swaps a staged image in,
+///   or boots the running one again.
+/// - 0x1F56, 0x100A and 0x1009 are the running image's, read from the
+///   header in front of it.
 pub struct SlotStore<U: UpdateSlot, const PAGE: usize> {
-    updater: U,
+    slot: U,
     writer: ImageWriter<PAGE>,
+    board: Board,
     public_key: [u8; 32],
-    running_id: u32,
-    ready: Option<ImageHeader>,
-    last_error: Option<UpdateError>,
+    running: Option<ImageHeader>,
+    staged: Option<ImageHeader>,
+    refused: Option<UpdateError>,
+    last_command: Option<ProgramCommand>,
     reset_asked: bool,
 }
 
 impl<U: UpdateSlot, const PAGE: usize> SlotStore<U, PAGE> {
-    /// A store writing images of `board` through `updater` into a slot of
-    /// `slot_capacity` bytes, checking them against `public_key`;
-    /// `running_id` is the running image's identification.
+    /// A store writing images of `board` into `slot` (`slot_capacity`
+    /// bytes), checking them against `public_key`; `running` is the
+    /// header of the image that runs, if it was booted from one.
     pub fn new(
-        updater: U,
+        slot: U,
         board: Board,
         slot_capacity: usize,
         public_key: [u8; 32],
-        running_id: u32,
+        running: Option<ImageHeader>,
     ) -> Self {
         Self {
-            updater,
+            slot,
             writer: ImageWriter::new(board, slot_capacity),
+            board,
             public_key,
-            running_id,
-            ready: None,
-            last_error: None,
+            running,
+            staged: None,
+            refused: None,
+            last_command: None,
             reset_asked: false,
         }
     }
 
-    /// The running image marks itself good (the node heard the host):
+    /// The update slot (a simulated node's flash).
+    pub fn slot(&self) -> &U {
+        &self.slot
+    }
+
+    /// The update slot, mutably.
+    pub fn slot_mut(&mut self) -> &mut U {
+        &mut self.slot
+    }
+
+    /// The key images must be signed for.
+    pub fn set_public_key(&mut self, key: [u8; 32]) {
+        self.public_key = key;
+    }
+
+    /// The node booted again: `running` runs, and nothing is under way.
+    pub fn rebooted(&mut self, running: Option<ImageHeader>) {
+        self.running = running;
+        self.staged = None;
+        self.writer.reset();
+    }
+
+    /// The running image marks itself good (the host started the node):
     /// no rollback at the next reset. Harmless when it already is.
     pub fn mark_booted(&mut self) -> Result<(), UpdateError> {
-        if matches!(self.updater.state()?, State::Boot) {
+        if !self.on_trial()? {
             return Ok(());
         }
-        self.updater.mark_booted().map_err(UpdateError::from)
+        self.slot.mark_booted().map_err(UpdateError::from)
     }
 
     /// Whether the running image is on trial (not yet marked booted).
     pub fn on_trial(&mut self) -> Result<bool, UpdateError> {
-        Ok(!matches!(self.updater.state()?, State::Boot))
+        // embassy-boot leaves "swap" after swapping an image in until it is
+        // marked booted ("revert" after a rollback, "boot" once marked). A
+        // staged image also leaves "swap"; that is not the running one's trial.
+        Ok(self.staged.is_none() && matches!(self.slot.state()?, State::Swap))
     }
 
-    /// The image verified and marked for the next reset, if any.
-    pub fn ready(&self) -> Option<&ImageHeader> {
-        self.ready.as_ref()
+    /// The image verified and waiting for the reset, if any.
+    pub fn staged(&self) -> Option<&ImageHeader> {
+        self.staged.as_ref()
     }
 
-    /// Why the last download was refused, once: the node reports it by
-    /// an EMCY.
-    pub fn take_error(&mut self) -> Option<UpdateError> {
-        self.last_error.take()
+    /// The last download refused, and why.
+    pub fn refused(&self) -> Option<&UpdateError> {
+        self.refused.as_ref()
     }
 
-    /// Whether `Start` asked for the reset that boots the new image; the
-    /// firmware resets after the SDO answer is out.
+    /// The last program control command taken.
+    pub fn last_command(&self) -> Option<ProgramCommand> {
+        self.last_command
+    }
+
+    /// Whether program control asked for a reset since the last call; the
+    /// node resets once the SDO answer is out.
     pub fn take_reset(&mut self) -> bool {
         core::mem::take(&mut self.reset_asked)
     }
 
     fn refuse(&mut self, e: UpdateError) -> AbortCode {
         self.writer.reset();
-        self.ready = None;
-        self.last_error = Some(e);
+        self.refused = Some(e);
         e.abort_code()
+    }
+
+    /// Un-marks a staged image: the running one stays after a reset.
+    fn unstage(&mut self) -> Result<(), UpdateError> {
+        if self.staged.take().is_some() {
+            self.slot.mark_booted()?;
+        }
+        Ok(())
     }
 }
 
 impl<U: UpdateSlot, const PAGE: usize> ProgramSink for SlotStore<U, PAGE> {
     fn begin(&mut self, size: Option<u32>) -> Result<(), AbortCode> {
         self.writer.reset();
-        self.ready = None;
-        if let Some(size) = size {
-            let max = self.writer.max_payload() + HEADER_LEN;
-            if size as usize > max {
-                return Err(self.refuse(UpdateError::TooLarge(size)));
-            }
+        if let Some(size) = size
+            && size as usize > self.writer.max_payload() + HEADER_LEN
+        {
+            return Err(self.refuse(UpdateError::TooLarge(size)));
         }
-        // An image on trial takes no update: it must be marked booted first.
         match self.on_trial() {
-            Ok(false) => Ok(()),
-            Ok(true) => Err(self.refuse(UpdateError::OnTrial)),
-            Err(e) => Err(self.refuse(e)),
+            Ok(false) => {}
+            Ok(true) => return Err(self.refuse(UpdateError::OnTrial)),
+            Err(e) => return Err(self.refuse(e)),
         }
+        // A new download replaces an image that waits for its reset.
+        if let Err(e) = self.unstage() {
+            return Err(self.refuse(e));
+        }
+        self.refused = None;
+        Ok(())
     }
 
     fn write(&mut self, _offset: u32, bytes: &[u8]) -> Result<(), AbortCode> {
         self.writer
-            .write(&mut self.updater, bytes)
+            .write(&mut self.slot, bytes)
             .map_err(|e| self.refuse(e))
     }
 
@@ -395,10 +438,11 @@ impl<U: UpdateSlot, const PAGE: usize> ProgramSink for SlotStore<U, PAGE> {
             self.writer.reset();
             return Ok(());
         }
-        match self.writer.finish(&mut self.updater, &self.public_key) {
+        let result = self.writer.finish(&mut self.slot, &self.public_key);
+        self.writer.reset();
+        match result {
             Ok(header) => {
-                self.ready = Some(header);
-                self.writer.reset();
+                self.staged = Some(header);
                 Ok(())
             }
             Err(e) => Err(self.refuse(e)),
@@ -407,56 +451,84 @@ impl<U: UpdateSlot, const PAGE: usize> ProgramSink for SlotStore<U, PAGE> {
 
     fn control(&mut self, command: ProgramCommand) -> Result<(), AbortCode> {
         match command {
-            ProgramCommand::Start | ProgramCommand::Reset if self.ready.is_none() => {
-                Err(AbortCode::DEVICE_STATE)
-            }
-            ProgramCommand::Start | ProgramCommand::Reset => {
-                self.reset_asked = true;
-                Ok(())
-            }
-            ProgramCommand::Stop => Ok(()),
+            ProgramCommand::Start | ProgramCommand::Reset => self.reset_asked = true,
+            ProgramCommand::Stop => {}
             ProgramCommand::Clear => {
-                // Nothing marked: the slot's bytes stay until the next
-                // download overwrites them, and nothing boots them.
                 self.writer.reset();
-                self.ready = None;
-                Ok(())
+                self.unstage().map_err(UpdateError::abort_code)?;
             }
         }
+        self.last_command = Some(command);
+        Ok(())
     }
 
+    /// The running image's build identity's first four bytes, big-endian.
     fn software_id(&self) -> u32 {
-        self.running_id
+        self.running.as_ref().map_or(0, ImageHeader::software_id)
+    }
+
+    fn software_version(&self) -> Option<&str> {
+        self.running.as_ref().map(ImageHeader::version_str)
+    }
+
+    fn hardware_version(&self) -> Option<&str> {
+        Some(self.board.hardware_version())
     }
 }
 
-impl<U: UpdateSlot, const PAGE: usize> SlotStore<U, PAGE> {
-    /// The update slot, to reach its flash.
-    pub fn slot_mut(&mut self) -> &mut U {
-        &mut self.updater
+/// A flash in RAM: `PAGE`-byte pages, 8-byte writes that only clear bits
+/// (as NOR flash programs), erases to 0xFF. The tests' flash, and the
+/// emulated core's when it measures what an update costs.
+pub struct RamFlash<'a, const PAGE: usize>(pub &'a mut [u8]);
+
+/// An access outside a [`RamFlash`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct OutOfBounds;
+
+impl NorFlashError for OutOfBounds {
+    fn kind(&self) -> NorFlashErrorKind {
+        NorFlashErrorKind::OutOfBounds
+    }
+}
+
+impl<const PAGE: usize> ErrorType for RamFlash<'_, PAGE> {
+    type Error = OutOfBounds;
+}
+
+impl<const PAGE: usize> ReadNorFlash for RamFlash<'_, PAGE> {
+    const READ_SIZE: usize = 1;
+
+    fn read(&mut self, offset: u32, bytes: &mut [u8]) -> Result<(), OutOfBounds> {
+        let at = offset as usize;
+        let src = self.0.get(at..at + bytes.len()).ok_or(OutOfBounds)?;
+        bytes.copy_from_slice(src);
+        Ok(())
     }
 
-    /// The running image's identification changed (a simulated node
-    /// booted another image).
-    pub fn set_running_id(&mut self, id: u32) {
-        self.running_id = id;
+    fn capacity(&self) -> usize {
+        self.0.len()
+    }
+}
+
+impl<const PAGE: usize> NorFlash for RamFlash<'_, PAGE> {
+    const WRITE_SIZE: usize = 8;
+    const ERASE_SIZE: usize = PAGE;
+
+    fn erase(&mut self, from: u32, to: u32) -> Result<(), OutOfBounds> {
+        self.0
+            .get_mut(from as usize..to as usize)
+            .ok_or(OutOfBounds)?
+            .fill(0xFF);
+        Ok(())
     }
 
-    /// 0x1F57 flash status: in progress, no valid program, a format or
-    /// signature error, or a flash error.
-    pub fn flash_status(&self) -> u32 {
-        let mut status = match self.last_error {
-            None => 0,
-            Some(UpdateError::Image(_) | UpdateError::NoCode(_) | UpdateError::Short(_)) => {
-                FLASH_STATUS_FORMAT
-            }
-            Some(UpdateError::TooLarge(_) | UpdateError::Overrun) => FLASH_STATUS_NO_PROGRAM,
-            Some(UpdateError::OnTrial | UpdateError::Flash) => FLASH_STATUS_GENERAL,
-        };
-        if self.writer.header_have > 0 && self.ready.is_none() && self.last_error.is_none() {
-            status |= FLASH_STATUS_IN_PROGRESS;
+    fn write(&mut self, offset: u32, bytes: &[u8]) -> Result<(), OutOfBounds> {
+        let at = offset as usize;
+        let dst = self.0.get_mut(at..at + bytes.len()).ok_or(OutOfBounds)?;
+        for (d, s) in dst.iter_mut().zip(bytes) {
+            *d &= *s;
         }
-        status
+        Ok(())
     }
 }
 
@@ -471,9 +543,6 @@ mod tests {
     use embassy_embedded_hal::flash::partition::BlockingPartition;
     use embassy_sync::blocking_mutex::Mutex;
     use embassy_sync::blocking_mutex::raw::NoopRawMutex;
-    use embedded_storage::nor_flash::{
-        ErrorType, NorFlash, NorFlashError, NorFlashErrorKind, ReadNorFlash,
-    };
     use pamrig_protocol::image::{self, Board, ImageHeader};
 
     use super::*;
@@ -484,59 +553,11 @@ mod tests {
     // embassy-boot keeps 4 words of progress per active page, plus 2.
     const STATE: usize = 4 * PAGE;
 
-    /// A flash in RAM with `PAGE`-byte pages and 8-byte writes.
-    struct Ram(Vec<u8>);
+    type Ram<'m> = RamFlash<'m, PAGE>;
+    type Shared<'m> = Mutex<NoopRawMutex, RefCell<Ram<'m>>>;
+    type Part<'a, 'm> = BlockingPartition<'a, NoopRawMutex, Ram<'m>>;
 
-    #[derive(Debug)]
-    struct Bounds;
-
-    impl NorFlashError for Bounds {
-        fn kind(&self) -> NorFlashErrorKind {
-            NorFlashErrorKind::OutOfBounds
-        }
-    }
-
-    impl ErrorType for Ram {
-        type Error = Bounds;
-    }
-
-    impl ReadNorFlash for Ram {
-        const READ_SIZE: usize = 1;
-        fn read(&mut self, offset: u32, bytes: &mut [u8]) -> Result<(), Bounds> {
-            let at = offset as usize;
-            let src = self.0.get(at..at + bytes.len()).ok_or(Bounds)?;
-            bytes.copy_from_slice(src);
-            Ok(())
-        }
-        fn capacity(&self) -> usize {
-            self.0.len()
-        }
-    }
-
-    impl NorFlash for Ram {
-        const WRITE_SIZE: usize = 8;
-        const ERASE_SIZE: usize = PAGE;
-        fn erase(&mut self, from: u32, to: u32) -> Result<(), Bounds> {
-            self.0
-                .get_mut(from as usize..to as usize)
-                .ok_or(Bounds)?
-                .fill(0xFF);
-            Ok(())
-        }
-        fn write(&mut self, offset: u32, bytes: &[u8]) -> Result<(), Bounds> {
-            let at = offset as usize;
-            let dst = self.0.get_mut(at..at + bytes.len()).ok_or(Bounds)?;
-            for (d, s) in dst.iter_mut().zip(bytes) {
-                *d &= *s;
-            }
-            Ok(())
-        }
-    }
-
-    type Shared = Mutex<NoopRawMutex, RefCell<Ram>>;
-    type Part<'a> = BlockingPartition<'a, NoopRawMutex, Ram>;
-
-    fn parts(flash: &Shared) -> (Part<'_>, Part<'_>, Part<'_>) {
+    fn parts<'a, 'm>(flash: &'a Shared<'m>) -> (Part<'a, 'm>, Part<'a, 'm>, Part<'a, 'm>) {
         (
             BlockingPartition::new(flash, 0, ACTIVE as u32),
             BlockingPartition::new(flash, ACTIVE as u32, DFU as u32),
@@ -575,7 +596,8 @@ mod tests {
         chunk: usize,
         trusted: &SigningKey,
     ) -> (Vec<u8>, Result<(), AbortCode>) {
-        let flash = Shared::new(RefCell::new(Ram(vec![0xFF; ACTIVE + DFU + STATE])));
+        let mut memory = vec![0xFF; ACTIVE + DFU + STATE];
+        let flash = Shared::new(RefCell::new(RamFlash(&mut memory)));
         // A booted image: the state page says so.
         let outcome = {
             let (_, dfu, state) = parts(&flash);
@@ -588,7 +610,7 @@ mod tests {
                 board,
                 ACTIVE,
                 trusted.verifying_key().to_bytes(),
-                7,
+                None,
             );
             let mut run = || -> Result<(), AbortCode> {
                 store.begin(Some(image.len() as u32))?;
@@ -602,6 +624,7 @@ mod tests {
             };
             let r = run();
             assert_eq!(r.is_ok(), store.take_reset());
+            assert_eq!(r.is_ok(), store.staged().is_some());
             r
         };
         {
@@ -610,7 +633,8 @@ mod tests {
             let mut page = AlignedBuffer([0u8; PAGE]);
             assert!(boot.prepare_boot(&mut page.0).is_ok());
         }
-        let bytes = flash.into_inner().into_inner().0;
+        let _ = flash.into_inner();
+        let bytes = memory;
         (bytes[..ACTIVE].to_vec(), outcome)
     }
 

@@ -170,6 +170,14 @@ pub enum ImageError {
 }
 
 impl ImageHeader {
+    /// The program software identification (0x1F56) of a node running
+    /// this image: the build identity's first four bytes, big-endian, so
+    /// that it reads in hex as the build identity begins.
+    pub fn software_id(&self) -> u32 {
+        let [a, b, c, d, ..] = self.build_id;
+        u32::from_be_bytes([a, b, c, d])
+    }
+
     /// The firmware version as text.
     pub fn version_str(&self) -> &str {
         let end = self.version.iter().position(|b| *b == 0).unwrap_or(16);

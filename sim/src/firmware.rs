@@ -302,151 +302,45 @@ pub fn power_on(flash: NodeFlash) -> (NodeFlash, Result<Booted, BootFailure>) {
     (flash, booted)
 }
 
-/// Why an update was refused or lost.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
-pub enum UpdateError {
-    /// The image is malformed, for another board, or its signature does
-    /// not verify.
-    #[error(transparent)]
-    Image(#[from] ImageError),
-    /// Larger than the slot.
-    #[error("a payload of {0} bytes does not fit the {MAX_PAYLOAD}-byte slot")]
-    TooLarge(usize),
-    /// More bytes than the header announced.
-    #[error("more bytes than the image's header announced")]
-    Overrun,
-    /// Fewer.
-    #[error("the transfer ended {0} bytes short of the image")]
-    Short(usize),
-    /// The running image is on trial: it must be marked booted before it
-    /// takes another.
-    #[error("the running image is on trial: an update waits until it is marked booted")]
-    OnTrial,
-    /// The flash failed (the power, in the simulation).
-    #[error("the flash failed")]
-    Flash,
+pub use pamrig_node_fw::update::UpdateError;
+use pamrig_node_fw::update::{ImageWriter, UpdateSlot};
+
+/// An image arriving in a simulated node's update slot: the node
+/// firmware's own writer ([`pamrig_node_fw::update::ImageWriter`]), the
+/// same code the board runs, over the simulated flash.
+pub type Update = ImageWriter<PAGE>;
+
+/// A writer for an image into a simulated node's update slot.
+pub fn new_update() -> Update {
+    ImageWriter::new(Board::Simulated, ACTIVE_LEN)
 }
 
-fn flash_error(e: FirmwareUpdaterError) -> UpdateError {
-    match e {
-        FirmwareUpdaterError::Signature(_) => UpdateError::Image(ImageError::Signature),
-        FirmwareUpdaterError::BadState => UpdateError::OnTrial,
-        FirmwareUpdaterError::Flash(_) => UpdateError::Flash,
-    }
-}
+/// The simulated flash as the writer's update slot: embassy-boot's
+/// updater over its partitions, made for each call.
+impl UpdateSlot for NodeFlash {
+    const WRITE_SIZE: usize = WRITE;
 
-/// An image arriving in the update slot, byte stream by byte stream: its
-/// header is checked as soon as it is complete, whole pages go to flash as
-/// they fill, and [`Update::finish`] verifies the signature and marks the
-/// image for the next reset.
-#[derive(Debug)]
-pub struct Update {
-    header_bytes: Vec<u8>,
-    header: Option<ImageHeader>,
-    /// Slot bytes not yet written (less than a page).
-    pending: Vec<u8>,
-    /// Slot bytes written.
-    written: usize,
-}
-
-impl Default for Update {
-    fn default() -> Self {
-        Self::new()
-    }
-}
-
-impl Update {
-    /// An update about to start.
-    pub fn new() -> Self {
-        Self {
-            header_bytes: Vec::with_capacity(HEADER_LEN),
-            header: None,
-            pending: Vec::with_capacity(PAGE),
-            written: 0,
-        }
+    fn write_firmware(&mut self, offset: usize, data: &[u8]) -> Result<(), FirmwareUpdaterError> {
+        with_updater(self, |u| u.write_firmware(offset, data))
     }
 
-    /// The header, once its bytes have come.
-    pub fn header(&self) -> Option<&ImageHeader> {
-        self.header.as_ref()
-    }
-
-    fn slot_len(&self) -> Option<usize> {
-        self.header
-            .map(|h| SIGNED_HEADER_LEN + h.payload_len as usize)
-    }
-
-    /// The next bytes of the image.
-    pub fn write(&mut self, flash: &mut NodeFlash, mut bytes: &[u8]) -> Result<(), UpdateError> {
-        if self.header.is_none() {
-            let take = (HEADER_LEN - self.header_bytes.len()).min(bytes.len());
-            self.header_bytes.extend_from_slice(&bytes[..take]);
-            bytes = &bytes[take..];
-            if self.header_bytes.len() < HEADER_LEN {
-                return Ok(());
-            }
-            let header = ImageHeader::decode(&self.header_bytes)?;
-            if header.board != Board::Simulated {
-                return Err(ImageError::WrongBoard {
-                    image: header.board.name(),
-                    node: Board::Simulated.name(),
-                }
-                .into());
-            }
-            if header.payload_len as usize > MAX_PAYLOAD {
-                return Err(UpdateError::TooLarge(header.payload_len as usize));
-            }
-            self.header = Some(header);
-            self.pending
-                .extend_from_slice(&self.header_bytes[..SIGNED_HEADER_LEN]);
-        }
-        let slot_len = self.slot_len().unwrap_or(0);
-        if self.written + self.pending.len() + bytes.len() > slot_len {
-            return Err(UpdateError::Overrun);
-        }
-        self.pending.extend_from_slice(bytes);
-        while self.pending.len() >= PAGE {
-            let page: Vec<u8> = self.pending.drain(..PAGE).collect();
-            self.flush(flash, &page)?;
-        }
-        Ok(())
-    }
-
-    fn flush(&mut self, flash: &mut NodeFlash, bytes: &[u8]) -> Result<(), UpdateError> {
-        let mut padded = bytes.to_vec();
-        padded.resize(bytes.len().div_ceil(WRITE) * WRITE, 0xFF);
-        with_updater(flash, |u| u.write_firmware(self.written, &padded)).map_err(flash_error)?;
-        self.written += bytes.len();
-        Ok(())
-    }
-
-    /// The transfer is complete: the last bytes to flash, the signature
-    /// verified against `public_key`, the image marked to be swapped in at
-    /// the next reset.
-    pub fn finish(
-        mut self,
-        flash: &mut NodeFlash,
+    fn verify_and_mark_updated(
+        &mut self,
         public_key: &[u8; 32],
-    ) -> Result<ImageHeader, UpdateError> {
-        let Some(header) = self.header else {
-            return Err(UpdateError::Short(HEADER_LEN - self.header_bytes.len()));
-        };
-        let slot_len = self.slot_len().unwrap_or(0);
-        let have = self.written + self.pending.len();
-        if have < slot_len {
-            return Err(UpdateError::Short(slot_len - have));
-        }
-        if !self.pending.is_empty() {
-            let rest = std::mem::take(&mut self.pending);
-            self.flush(flash, &rest)?;
-        }
-        // embassy-boot hashes the slot, checks the signature over the digest
-        // and marks the update.
-        with_updater(flash, |u| {
-            u.verify_and_mark_updated(public_key, &header.signature, slot_len as u32)
+        signature: &[u8; 64],
+        len: u32,
+    ) -> Result<(), FirmwareUpdaterError> {
+        with_updater(self, |u| {
+            u.verify_and_mark_updated(public_key, signature, len)
         })
-        .map_err(flash_error)?;
-        Ok(header)
+    }
+
+    fn mark_booted(&mut self) -> Result<(), FirmwareUpdaterError> {
+        with_updater(self, |u| u.mark_booted())
+    }
+
+    fn state(&mut self) -> Result<State, FirmwareUpdaterError> {
+        with_updater(self, |u| u.get_state())
     }
 }
 
@@ -471,7 +365,7 @@ fn with_updater<R>(
 
 /// The running image marks itself good: no rollback at the next reset.
 pub fn mark_booted(flash: &mut NodeFlash) -> Result<(), UpdateError> {
-    with_updater(flash, |u| u.mark_booted()).map_err(flash_error)
+    UpdateSlot::mark_booted(flash).map_err(UpdateError::from)
 }
 
 #[cfg(test)]
@@ -517,7 +411,7 @@ mod tests {
         bytes: &[u8],
         key: &[u8; 32],
     ) -> Result<ImageHeader, UpdateError> {
-        let mut u = Update::new();
+        let mut u = new_update();
         for chunk in bytes.chunks(889) {
             u.write(flash, chunk)?;
         }
@@ -582,13 +476,13 @@ mod tests {
             download(&mut flash, &tampered, &public(1)),
             Err(UpdateError::Image(ImageError::Signature))
         );
-        let mut u = Update::new();
+        let mut u = new_update();
         assert_eq!(
             u.write(&mut flash, &[0u8; 200]),
             Err(UpdateError::Image(ImageError::NotAnImage))
         );
         let short = image(&key(1), "0.2.0", 5_000, 0x22);
-        let mut u = Update::new();
+        let mut u = new_update();
         assert_eq!(u.write(&mut flash, &short[..3000]), Ok(()));
         assert_eq!(
             u.finish(&mut flash, &public(1)),

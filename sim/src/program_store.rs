@@ -2,7 +2,8 @@
 //! ([`crate::firmware`]) behind the node's 0x1F50/0x1F51.
 //!
 //! A program download into 0x1F50 streams into the update slot
-//! ([`Update`]): the header is checked as soon as its 128 bytes are in,
+//! through the node firmware's own store, [`SlotStore`] (the board runs the
+//! same code): the header is checked as soon as its 128 bytes are in,
 //! pages go to flash as they fill, and the end of the transfer verifies the
 //! signature against the trusted public key and marks the image for the
 //! swap. Program control Start (0x1F51 = 1), or an NMT reset node, resets
@@ -25,11 +26,12 @@
 use std::path::{Path, PathBuf};
 
 use pamrig_node_fw::program::{ProgramCommand, ProgramSink};
+use pamrig_node_fw::update::SlotStore;
 use pamrig_protocol::AbortCode;
-use pamrig_protocol::image::{self, Board, HEADER_LEN, ImageError, ImageHeader};
+use pamrig_protocol::image::{self, Board, HEADER_LEN, ImageHeader};
 
 use crate::firmware::{
-    Boot, BootFailure, Booted, MAX_PAYLOAD, NodeFlash, Update, UpdateError, mark_booted, power_on,
+    ACTIVE_LEN, Boot, BootFailure, Booted, MAX_PAYLOAD, NodeFlash, PAGE, UpdateError, power_on,
 };
 
 /// The simulated rig's development signing key (an ed25519 seed). It is
@@ -134,36 +136,26 @@ pub enum FirmwareFileError {
     },
 }
 
-/// The abort code a refused update is answered with (docs/nodes.md).
-pub fn abort_code(e: &UpdateError) -> AbortCode {
-    match e {
-        UpdateError::Image(ImageError::Signature | ImageError::Key) => AbortCode::CANNOT_STORE,
-        UpdateError::Image(_) => AbortCode::INVALID_VALUE,
-        UpdateError::TooLarge(_) => AbortCode::OUT_OF_MEMORY,
-        UpdateError::Overrun => AbortCode::LENGTH_TOO_HIGH,
-        UpdateError::Short(_) => AbortCode::LENGTH_TOO_LOW,
-        UpdateError::OnTrial => AbortCode::DEVICE_STATE,
-        UpdateError::Flash => AbortCode::GENERAL,
-    }
-}
-
-/// One simulated node's flash, bootloader and running image.
-#[derive(Debug)]
+/// One simulated node's flash, bootloader and running image. Its program
+/// store is the node firmware's own ([`SlotStore`], as on the board), over
+/// the simulated flash; around it, the bootloader runs at each reset and
+/// the flash is kept in a file.
 pub struct NodeFirmware {
-    flash: NodeFlash,
+    store: SlotStore<NodeFlash, PAGE>,
     /// What the bootloader booted; `Err`: the node does not run.
     running: Result<Booted, BootFailure>,
-    /// The download under way.
-    update: Option<Update>,
-    /// An image verified and marked for the swap at the next reset.
-    staged: Option<ImageHeader>,
-    trusted_key: [u8; 32],
-    reset_requested: bool,
-    /// The last update refused, and why.
-    refused: Option<UpdateError>,
     file: Option<PathBuf>,
     storage_error: Option<String>,
-    last_command: Option<ProgramCommand>,
+}
+
+impl core::fmt::Debug for NodeFirmware {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("NodeFirmware")
+            .field("running", &self.running)
+            .field("staged", &self.store.staged())
+            .field("file", &self.file)
+            .finish_non_exhaustive()
+    }
 }
 
 impl NodeFirmware {
@@ -181,17 +173,12 @@ impl NodeFirmware {
 
     fn on_flash(flash: NodeFlash, trusted_key: [u8; 32], file: Option<PathBuf>) -> Self {
         let (flash, running) = power_on(flash);
+        let header = running.as_ref().ok().map(|b| b.header);
         Self {
-            flash,
+            store: SlotStore::new(flash, Board::Simulated, ACTIVE_LEN, trusted_key, header),
             running,
-            update: None,
-            staged: None,
-            trusted_key,
-            reset_requested: false,
-            refused: None,
             file,
             storage_error: None,
-            last_command: None,
         }
     }
 
@@ -223,23 +210,23 @@ impl NodeFirmware {
                 source,
             });
         }
-        write_atomically(path, fw.flash.bytes()).map_err(io)?;
+        write_atomically(path, fw.store.slot().bytes()).map_err(io)?;
         Ok(fw)
     }
 
     /// The flash.
     pub fn flash(&self) -> &NodeFlash {
-        &self.flash
+        self.store.slot()
     }
 
     /// The flash, to cut its power.
     pub fn flash_mut(&mut self) -> &mut NodeFlash {
-        &mut self.flash
+        self.store.slot_mut()
     }
 
     /// The public key images must be signed for.
     pub fn set_trusted_key(&mut self, key: [u8; 32]) {
-        self.trusted_key = key;
+        self.store.set_public_key(key);
     }
 
     /// What the node runs: its image and how it booted; `Err` if the
@@ -256,17 +243,17 @@ impl NodeFirmware {
 
     /// The image verified and waiting for the reset, if any.
     pub fn staged(&self) -> Option<&ImageHeader> {
-        self.staged.as_ref()
+        self.store.staged()
     }
 
     /// The last update the node refused, and why.
     pub fn refused(&self) -> Option<&UpdateError> {
-        self.refused.as_ref()
+        self.store.refused()
     }
 
     /// The last program control command taken.
     pub fn last_command(&self) -> Option<ProgramCommand> {
-        self.last_command
+        self.store.last_command()
     }
 
     /// The last failure to write the flash file, taken.
@@ -276,21 +263,20 @@ impl NodeFirmware {
 
     /// Whether program control asked for a reset since the last call.
     pub fn take_reset_request(&mut self) -> bool {
-        core::mem::take(&mut self.reset_requested)
+        self.store.take_reset()
     }
 
     /// A reset or power-on: the bootloader runs (finishes or rolls back a
     /// swap), then the node boots the active slot's image. The power comes
     /// back first if it had failed and `power_back` is set.
     pub fn reboot(&mut self, power_back: bool) -> Result<&Booted, BootFailure> {
+        let flash = self.store.slot_mut();
         if power_back {
-            self.flash.power_on();
+            flash.power_on();
         }
-        self.update = None;
-        self.staged = None;
-        let flash = std::mem::replace(&mut self.flash, NodeFlash::erased());
-        let (flash, running) = power_on(flash);
-        self.flash = flash;
+        let (flash, running) = power_on(std::mem::replace(flash, NodeFlash::erased()));
+        *self.store.slot_mut() = flash;
+        self.store.rebooted(running.as_ref().ok().map(|b| b.header));
         self.running = running;
         self.save();
         self.running()
@@ -304,7 +290,7 @@ impl NodeFirmware {
         }
         if let Ok(b) = &mut self.running
             && b.boot == Boot::Trial
-            && mark_booted(&mut self.flash).is_ok()
+            && self.store.mark_booted().is_ok()
         {
             b.boot = Boot::Normal;
             self.save();
@@ -312,10 +298,10 @@ impl NodeFirmware {
     }
 
     /// Runs a flash operation and writes the file if it changed the flash.
-    fn flash_op<R>(&mut self, op: impl FnOnce(&mut Self) -> R) -> R {
-        let before = self.flash.ops();
-        let r = op(self);
-        if self.flash.ops() != before {
+    fn flash_op<R>(&mut self, op: impl FnOnce(&mut SlotStore<NodeFlash, PAGE>) -> R) -> R {
+        let before = self.store.slot().ops();
+        let r = op(&mut self.store);
+        if self.store.slot().ops() != before {
             self.save();
         }
         r
@@ -323,17 +309,10 @@ impl NodeFirmware {
 
     fn save(&mut self) {
         if let Some(path) = &self.file
-            && let Err(e) = write_atomically(path, self.flash.bytes())
+            && let Err(e) = write_atomically(path, self.store.slot().bytes())
         {
             self.storage_error = Some(format!("{}: {e}", path.display()));
         }
-    }
-
-    fn refuse(&mut self, e: UpdateError) -> AbortCode {
-        self.update = None;
-        let code = abort_code(&e);
-        self.refused = Some(e);
-        code
     }
 }
 
@@ -352,88 +331,30 @@ fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
 
 impl ProgramSink for NodeFirmware {
     fn begin(&mut self, size: Option<u32>) -> Result<(), AbortCode> {
-        self.update = None;
-        if size.is_some_and(|s| s as usize > SIM_PROGRAM_CAPACITY) {
-            self.refused = Some(UpdateError::TooLarge(size.unwrap_or(0) as usize));
-            return Err(AbortCode::OUT_OF_MEMORY);
-        }
-        if matches!(&self.running, Ok(b) if b.boot == Boot::Trial) {
-            return Err(self.refuse(UpdateError::OnTrial));
-        }
-        // A new download replaces an image that waits for its reset.
-        if self.staged.take().is_some() {
-            let r = self.flash_op(|s| mark_booted(&mut s.flash));
-            if let Err(e) = r {
-                return Err(self.refuse(e));
-            }
-        }
-        self.refused = None;
-        self.update = Some(Update::new());
-        Ok(())
+        self.flash_op(|s| s.begin(size))
     }
 
-    fn write(&mut self, _offset: u32, bytes: &[u8]) -> Result<(), AbortCode> {
-        let Some(mut update) = self.update.take() else {
-            return Err(AbortCode::GENERAL);
-        };
-        match self.flash_op(|s| update.write(&mut s.flash, bytes)) {
-            Ok(()) => {
-                self.update = Some(update);
-                Ok(())
-            }
-            Err(e) => Err(self.refuse(e)),
-        }
+    fn write(&mut self, offset: u32, bytes: &[u8]) -> Result<(), AbortCode> {
+        self.flash_op(|s| s.write(offset, bytes))
     }
 
-    fn finish(&mut self, _len: u32, crc_ok: bool) -> Result<(), AbortCode> {
-        let Some(update) = self.update.take() else {
-            return Err(AbortCode::GENERAL);
-        };
-        if !crc_ok {
-            return Ok(());
-        }
-        let key = self.trusted_key;
-        match self.flash_op(|s| update.finish(&mut s.flash, &key)) {
-            Ok(header) => {
-                self.staged = Some(header);
-                Ok(())
-            }
-            Err(e) => Err(self.refuse(e)),
-        }
+    fn finish(&mut self, len: u32, crc_ok: bool) -> Result<(), AbortCode> {
+        self.flash_op(|s| s.finish(len, crc_ok))
     }
 
     fn control(&mut self, command: ProgramCommand) -> Result<(), AbortCode> {
-        match command {
-            // Start boots what the bootloader finds: the staged image, or
-            // the running one again.
-            ProgramCommand::Start | ProgramCommand::Reset => self.reset_requested = true,
-            ProgramCommand::Stop => {}
-            ProgramCommand::Clear => {
-                self.update = None;
-                if self.staged.take().is_some() {
-                    self.flash_op(|s| mark_booted(&mut s.flash))
-                        .map_err(|e| abort_code(&e))?;
-                }
-            }
-        }
-        self.last_command = Some(command);
-        Ok(())
+        self.flash_op(|s| s.control(command))
     }
 
-    /// The running image's build identity's first four bytes, big-endian
-    /// (so that it reads in hex as the build id begins).
     fn software_id(&self) -> u32 {
-        self.running.as_ref().map_or(0, |b| {
-            let id = b.header.build_id;
-            u32::from_be_bytes([id[0], id[1], id[2], id[3]])
-        })
+        self.store.software_id()
     }
 
     fn software_version(&self) -> Option<&str> {
-        self.running.as_ref().ok().map(|b| b.header.version_str())
+        self.store.software_version()
     }
 
     fn hardware_version(&self) -> Option<&str> {
-        Some(Board::Simulated.hardware_version())
+        self.store.hardware_version()
     }
 }

@@ -135,8 +135,7 @@ pub struct Flashed {
 /// The software identification (0x1F56) a node reports for an image: its
 /// build identity's first four bytes, big-endian.
 pub fn software_id(header: &ImageHeader) -> u32 {
-    let b = header.build_id;
-    u32::from_be_bytes([b[0], b[1], b[2], b[3]])
+    header.software_id()
 }
 
 /// The host's check of an image file: a pamrig image, and with

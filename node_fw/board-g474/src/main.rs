@@ -181,7 +181,7 @@ async fn main(_spawner: Spawner) {
         ),
         None => warn!("no signed header in front of the image (flashed by a probe?)"),
     }
-    let mut slot = update::store(flash, update::software_id(running.as_ref()));
+    let mut slot = update::store(flash, running);
     if slot.is_none() {
         warn!("built without an update key: program downloads are refused");
     }

@@ -58,15 +58,8 @@ pub(crate) fn running_header(flash: &'static SharedFlash) -> Option<ImageHeader>
         .filter(|h| h.board == Board::NucleoG474)
 }
 
-/// 0x1F56 of a running image: the first four bytes of its build identity.
-pub(crate) fn software_id(header: Option<&ImageHeader>) -> u32 {
-    header.map_or(0, |h| {
-        u32::from_be_bytes([h.build_id[0], h.build_id[1], h.build_id[2], h.build_id[3]])
-    })
-}
-
 /// The program store, if the image carries an update key; once at boot.
-pub(crate) fn store(flash: &'static SharedFlash, running_id: u32) -> Option<Store> {
+pub(crate) fn store(flash: &'static SharedFlash, running: Option<ImageHeader>) -> Option<Store> {
     let key = UPDATE_KEY?;
     let word = WORD.init(AlignedBuffer([0; layout::WRITE as usize]));
     let updater = BlockingFirmwareUpdater::new(
@@ -81,6 +74,6 @@ pub(crate) fn store(flash: &'static SharedFlash, running_id: u32) -> Option<Stor
         Board::NucleoG474,
         layout::ACTIVE.1 as usize,
         key,
-        running_id,
+        running,
     ))
 }

@@ -12,11 +12,8 @@ use embassy_boot::{AlignedBuffer, BlockingFirmwareUpdater, FirmwareUpdaterConfig
 use embassy_embedded_hal::flash::partition::BlockingPartition;
 use embassy_sync::blocking_mutex::Mutex;
 use embassy_sync::blocking_mutex::raw::NoopRawMutex;
-use embedded_storage::nor_flash::{
-    ErrorType, NorFlash, NorFlashError, NorFlashErrorKind, ReadNorFlash,
-};
 use pamrig_node_fw::program::ProgramSink;
-use pamrig_node_fw::update::SlotStore;
+use pamrig_node_fw::update::{RamFlash, SlotStore};
 use pamrig_protocol::image::Board;
 
 /// The signed image (build.rs).
@@ -34,55 +31,6 @@ const STATE: usize = 4 * 1024;
 /// Bytes a block download's full sub-block carries (127 segments of 7).
 const SUB_BLOCK: usize = 127 * 7;
 
-/// Flash in RAM: 2 KiB pages, 8-byte writes.
-struct RamFlash(&'static mut [u8]);
-
-#[derive(Debug)]
-struct OutOfBounds;
-
-impl NorFlashError for OutOfBounds {
-    fn kind(&self) -> NorFlashErrorKind {
-        NorFlashErrorKind::OutOfBounds
-    }
-}
-
-impl ErrorType for RamFlash {
-    type Error = OutOfBounds;
-}
-
-impl ReadNorFlash for RamFlash {
-    const READ_SIZE: usize = 1;
-    fn read(&mut self, offset: u32, bytes: &mut [u8]) -> Result<(), OutOfBounds> {
-        let at = offset as usize;
-        let src = self.0.get(at..at + bytes.len()).ok_or(OutOfBounds)?;
-        bytes.copy_from_slice(src);
-        Ok(())
-    }
-    fn capacity(&self) -> usize {
-        self.0.len()
-    }
-}
-
-impl NorFlash for RamFlash {
-    const WRITE_SIZE: usize = 8;
-    const ERASE_SIZE: usize = PAGE;
-    fn erase(&mut self, from: u32, to: u32) -> Result<(), OutOfBounds> {
-        self.0
-            .get_mut(from as usize..to as usize)
-            .ok_or(OutOfBounds)?
-            .fill(0xFF);
-        Ok(())
-    }
-    fn write(&mut self, offset: u32, bytes: &[u8]) -> Result<(), OutOfBounds> {
-        let at = offset as usize;
-        let dst = self.0.get_mut(at..at + bytes.len()).ok_or(OutOfBounds)?;
-        for (d, s) in dst.iter_mut().zip(bytes) {
-            *d &= *s;
-        }
-        Ok(())
-    }
-}
-
 /// What the update cost, in the clock's counts (see the `C` line).
 pub(crate) struct Cost {
     /// Image bytes.
@@ -98,7 +46,7 @@ pub(crate) struct Cost {
 pub(crate) fn measure(now: &mut dyn FnMut() -> u32, elapsed: fn(u32, u32) -> u32) -> Option<Cost> {
     let memory = cortex_m::singleton!(: [u8; DFU + STATE] = [0; DFU + STATE])?;
     memory.fill(0xFF);
-    let flash: Mutex<NoopRawMutex, _> = Mutex::new(RefCell::new(RamFlash(memory)));
+    let flash: Mutex<NoopRawMutex, _> = Mutex::new(RefCell::new(RamFlash::<PAGE>(memory)));
     let mut word = AlignedBuffer([0u8; 8]);
     let mut updater = BlockingFirmwareUpdater::new(
         FirmwareUpdaterConfig {
@@ -108,7 +56,8 @@ pub(crate) fn measure(now: &mut dyn FnMut() -> u32, elapsed: fn(u32, u32) -> u32
         &mut word.0,
     );
     updater.mark_booted().ok()?;
-    let mut store: SlotStore<_, PAGE> = SlotStore::new(updater, Board::NucleoG474, ACTIVE, *KEY, 0);
+    let mut store: SlotStore<_, PAGE> =
+        SlotStore::new(updater, Board::NucleoG474, ACTIVE, *KEY, None);
     store.begin(Some(IMAGE.len() as u32)).ok()?;
     let start = now();
     let mut offset = 0u32;
@@ -119,7 +68,7 @@ pub(crate) fn measure(now: &mut dyn FnMut() -> u32, elapsed: fn(u32, u32) -> u32
     let written = now();
     store.finish(offset, true).ok()?;
     let verified = now();
-    store.ready()?;
+    store.staged()?;
     Some(Cost {
         bytes: IMAGE.len(),
         write: elapsed(start, written),
