@@ -123,7 +123,20 @@ where
             Err(_) => break,
         }
     }
-    if node.peek_transmit().is_none() {
+    while let Some(data) = node.peek_lss_response() {
+        let Some(frame) = crate::node::lss_response_id().and_then(|id| B::Frame::new(id, &data))
+        else {
+            node.pop_lss_response();
+            continue;
+        };
+        match hw.can.transmit(&frame) {
+            Ok(_) => {
+                node.pop_lss_response();
+            }
+            Err(_) => break,
+        }
+    }
+    if node.peek_transmit().is_none() && node.peek_lss_response().is_none() {
         node.service_storage(hw.storage);
     }
     received

@@ -36,8 +36,12 @@ use crate::pwm::{Override, Pwm, PwmOutput};
 use crate::sdo_server::SdoServer;
 use crate::watchdog::{SetpointCheck, TripCause, Watchdog};
 
+mod lss;
 pub mod objects;
 
+pub use lss::{
+    BitRateSwitch, DEFAULT_BIT_RATE_INDEX, LssRecord, lss_address, lss_response_id, serial_from_uid,
+};
 pub use objects::ErrorHistory;
 
 /// Why a transducer gave no reading.
@@ -134,6 +138,20 @@ pub struct Node {
     reading: Option<(f32, f32)>,
     p_d_pa: f32,
     duty_cmd: f32,
+    /// The LSS slave, with the node's LSS address.
+    lss: crate::lss::LssSlave,
+    /// No node id: the node waits in LSS and sends only LSS responses.
+    waiting: bool,
+    /// What LSS stored (kept in the settings pages).
+    lss_record: Option<LssRecord>,
+    /// The standard-table bit-rate index the node runs on.
+    bit_rate_index: u8,
+    /// A bit-rate switch the CAN controller has yet to make.
+    bit_rate_switch: Option<BitRateSwitch>,
+    /// The node took a node id from LSS (for the HAL's filters).
+    took_node_id: bool,
+    /// LSS responses to send on 0x7E4.
+    lss_tx: Deque<[u8; 8], 4>,
 }
 
 impl Node {
@@ -169,6 +187,17 @@ impl Node {
             reading: None,
             p_d_pa: 0.0,
             duty_cmd: 0.0,
+            lss: crate::lss::LssSlave::new(
+                lss_address(0),
+                Some(config.node_id),
+                DEFAULT_BIT_RATE_INDEX,
+            ),
+            waiting: false,
+            lss_record: None,
+            bit_rate_index: DEFAULT_BIT_RATE_INDEX,
+            bit_rate_switch: None,
+            took_node_id: false,
+            lss_tx: Deque::new(),
         }
     }
 
@@ -309,7 +338,16 @@ impl Node {
         let (stored, factory, storage) = (self.stored, self.factory, self.storage);
         let save_requested = self.save_requested;
         let (program_command, flash_error) = (self.program_command, self.flash_error);
+        let (lss, waiting, lss_record) = (self.lss, self.waiting, self.lss_record);
+        let (bit_rate_index, took_node_id) = (self.bit_rate_index, self.took_node_id);
+        let lss_tx = self.lss_tx.clone();
         *self = Self::new(stored);
+        self.lss = lss;
+        self.waiting = waiting;
+        self.lss_record = lss_record;
+        self.bit_rate_index = bit_rate_index;
+        self.took_node_id = took_node_id;
+        self.lss_tx = lss_tx;
         self.factory = factory;
         self.storage = storage;
         self.save_requested = save_requested;
@@ -333,7 +371,11 @@ impl Node {
         now_us: u64,
         program: &mut dyn ProgramSink,
     ) {
-        if !self.accepts(id) {
+        if lss::is_lss_request(id) {
+            self.on_lss(data);
+            return;
+        }
+        if self.waiting || !self.accepts(id) {
             return;
         }
         let me = self.config.node_id;
@@ -422,7 +464,8 @@ impl Node {
         }
     }
 
-    /// The node's acceptance filter: NMT, SYNC, its own setpoint and SDO
+    /// The node's acceptance filter: the LSS master's requests (only those
+    /// while the node waits for an id), NMT, SYNC, its own setpoint and SDO
     /// requests, and its own EMCY, sample, SDO response and heartbeat
     /// identifiers, on which only another transmitter's frames arrive. The other nodes' frames are none of its
     /// business; [`Node::on_frame`] drops them undecoded, and a HAL whose
@@ -431,6 +474,12 @@ impl Node {
         let Id::Standard(id) = id else { return false };
         let raw = id.as_raw();
         let me = self.config.node_id;
+        if raw == pamrig_protocol::lss::LSS_MASTER_ID {
+            return true;
+        }
+        if self.waiting {
+            return false;
+        }
         raw == MessageKind::Nmt.cob_base()
             || raw == MessageKind::Sync.cob_base()
             || raw == MessageKind::Setpoint.cob_id(me)
@@ -485,6 +534,12 @@ impl Node {
         length: Result<f32, SensorFault>,
     ) {
         self.next_tick_us = now_us.saturating_add(u64::from(self.config.control_period_us));
+        if self.waiting {
+            // No id: nothing to say, and the valves stay closed.
+            self.pwm.set_duty(0.0);
+            self.pwm.set_override(Some(Override::Hold));
+            return;
+        }
         self.heartbeat(now_us);
         if core::mem::take(&mut self.storage_fault) {
             self.emergency(ErrorCode::STORED_CONFIG_INVALID, 0);

@@ -14,12 +14,19 @@
 //! (index, subindex, 4 value bytes); loading writes them through the same
 //! range checks as an SDO download, so a page can never set a value the
 //! dictionary refuses.
+//!
+//! The 4 bytes before the CRC hold what LSS stored (CiA 305 "store
+//! configuration"): [`LSS_TAG`], the node id (0xFF: none) and the bit-rate
+//! index. A page of a firmware before LSS has them erased (0xFF), which
+//! reads as "nothing stored", so its pages still load; a firmware before
+//! LSS reads a page with them as before, since they lie outside its records.
 
-use pamrig_protocol::ErrorCode;
+use pamrig_protocol::lss::{UNCONFIGURED, standard_bit_rate};
+use pamrig_protocol::{ErrorCode, NodeId};
 use pamrig_protocol::od::{self, Access, DICTIONARY, Entry, Key, MAX_VALUE_LEN};
 
 use crate::config::NodeConfig;
-use crate::node::Node;
+use crate::node::{LssRecord, Node};
 use crate::node::objects::set_config;
 use crate::sdo_server::Dictionary;
 
@@ -32,6 +39,11 @@ pub const FORMAT_VERSION: u16 = 1;
 const MAGIC: [u8; 4] = *b"PMRG";
 const HEADER_LEN: usize = 11;
 const RECORD_LEN: usize = 7;
+
+/// The first byte of the LSS block, before the CRC.
+pub const LSS_TAG: u8 = b'L';
+/// Where the LSS block starts: the last 4 bytes before the CRC.
+const LSS_AT: usize = PAGE_LEN - 8;
 
 /// One of the two pages.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -165,6 +177,10 @@ pub fn encode_page(node: &Node, sequence: u32) -> [u8; PAGE_LEN] {
         let Ok(len) = stored.read(e, &mut value) else {
             continue;
         };
+        // The records end before the LSS block.
+        if at + RECORD_LEN > LSS_AT {
+            break;
+        }
         let Some(record) = page.get_mut(at..at + RECORD_LEN) else {
             break;
         };
@@ -178,6 +194,11 @@ pub fn encode_page(node: &Node, sequence: u32) -> [u8; PAGE_LEN] {
         n += 1;
     }
     page[10] = n;
+    if let Some(lss) = node.lss_record() {
+        page[LSS_AT] = LSS_TAG;
+        page[LSS_AT + 1] = lss.node_id.map_or(UNCONFIGURED, NodeId::get);
+        page[LSS_AT + 2] = lss.bit_rate_index;
+    }
     let crc = crc32(&page[..PAGE_LEN - 4]);
     page[PAGE_LEN - 4..].copy_from_slice(&crc.to_le_bytes());
     page
@@ -210,6 +231,28 @@ pub fn check_page(page: &[u8; PAGE_LEN]) -> Result<u32, PageError> {
     Ok(u32::from_le_bytes([page[6], page[7], page[8], page[9]]))
 }
 
+/// What LSS stored in a checked page, if anything.
+fn lss_block(page: &[u8; PAGE_LEN]) -> Result<Option<LssRecord>, PageError> {
+    let Some(&[tag, id, bit_rate, _]) = page.get(LSS_AT..LSS_AT + 4) else {
+        return Err(PageError::Layout);
+    };
+    if tag != LSS_TAG {
+        // Erased (a page of a firmware before LSS), or nothing stored.
+        return Ok(None);
+    }
+    let node_id = match id {
+        UNCONFIGURED => None,
+        id => Some(NodeId::new(id).ok_or(PageError::Layout)?),
+    };
+    if standard_bit_rate(bit_rate).is_none() {
+        return Err(PageError::Layout);
+    }
+    Ok(Some(LssRecord {
+        node_id,
+        bit_rate_index: bit_rate,
+    }))
+}
+
 /// Writes a checked page's records into `config`.
 fn apply_page(page: &[u8; PAGE_LEN], config: &mut NodeConfig) -> Result<(), PageError> {
     let mut c = *config;
@@ -240,6 +283,8 @@ pub struct Loaded {
     pub from: Option<(Page, u32)>,
     /// Why no page was loaded, when neither was valid and not both blank.
     pub fault: Option<PageError>,
+    /// What LSS stored in that page.
+    pub lss: Option<LssRecord>,
 }
 
 /// Reads both pages and applies the newest valid one to `defaults`.
@@ -260,22 +305,25 @@ pub fn load<S: Storage>(storage: &mut S, defaults: NodeConfig) -> Loaded {
     }
     let mut config = defaults;
     match best {
-        Some((page, seq, buf)) => match apply_page(&buf, &mut config) {
-            Ok(()) => Loaded {
+        Some((page, seq, buf)) => match apply_page(&buf, &mut config).and_then(|()| lss_block(&buf)) {
+            Ok(lss) => Loaded {
                 config,
                 from: Some((page, seq)),
                 fault: None,
+                lss,
             },
             Err(e) => Loaded {
                 config: defaults,
                 from: None,
                 fault: Some(e),
+                lss: None,
             },
         },
         None => Loaded {
             config,
             from: None,
             fault,
+            lss: None,
         },
     }
 }
@@ -284,11 +332,37 @@ impl Node {
     /// A node that has just powered up with the settings found in `storage`
     /// (the defaults when none are valid, with an EMCY at its first tick).
     pub fn boot_from<S: Storage>(defaults: NodeConfig, storage: &mut S) -> Node {
+        Node::boot_lss(defaults, Some(defaults.node_id), storage)
+    }
+
+    /// A node that has just powered up with the settings found in `storage`
+    /// and the node id `configured` (the jumpers'); with none, the id LSS
+    /// stored; with none either, it waits in LSS ([`Node::unconfigured`]).
+    /// The bit rate is the one LSS stored, else 1 Mbit/s. `defaults.node_id`
+    /// is used only once an id is known.
+    pub fn boot_lss<S: Storage>(
+        defaults: NodeConfig,
+        configured: Option<NodeId>,
+        storage: &mut S,
+    ) -> Node {
         let loaded = load(storage, defaults);
-        let mut node = Node::new(loaded.config);
-        node.set_factory(defaults);
+        let id = configured.or(loaded.lss.and_then(|l| l.node_id));
+        let (mut config, mut factory) = (loaded.config, defaults);
+        let mut node = match id {
+            Some(id) => {
+                config.node_id = id;
+                factory.node_id = id;
+                Node::new(config)
+            }
+            None => Node::unconfigured(config),
+        };
+        node.set_factory(factory);
         node.set_storage_state(loaded.from, loaded.fault.is_some());
-        node
+        node.set_lss_record(loaded.lss);
+        let bit_rate = loaded
+            .lss
+            .map_or(crate::node::DEFAULT_BIT_RATE_INDEX, |l| l.bit_rate_index);
+        node.with_bit_rate_index(bit_rate)
     }
 
     /// Writes a save or restore requested over SDO to the storage, to the

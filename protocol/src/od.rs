@@ -153,6 +153,9 @@ pub enum Key {
     ProgramSoftwareId,
     /// Flash status identification (0x1F57).
     FlashStatus,
+    /// The serial number (0x1018:4): the board's unique id, or a simulated
+    /// node's seed.
+    Serial,
 }
 
 /// How an object is built, as CiA 306 names it.
@@ -376,6 +379,12 @@ pub const MAX_VALUE_LEN: usize = 32;
 /// The node's name (0x1008).
 pub const DEVICE_NAME: &str = "pamrig muscle driver node";
 
+/// The identity's vendor id (0x1018:1): none is assigned to pamrig, so 0.
+pub const VENDOR_ID: u32 = 0;
+
+/// The identity's product code (0x1018:2): the muscle driver node.
+pub const PRODUCT_CODE: u32 = 1;
+
 use DataType::{Domain, Real32, Unsigned8, Unsigned16, Unsigned32, VisibleString};
 
 /// The objects, in index order.
@@ -463,14 +472,18 @@ pub static DICTIONARY: [Entry; 67] = [
         .default(100.0)
         .about("Producer heartbeat time"),
     highest(0x1018, "identity.highest", 4),
-    entry(0x1018, 1, "identity.vendor_id", Unsigned32).about("Vendor id (none assigned)"),
+    entry(0x1018, 1, "identity.vendor_id", Unsigned32)
+        .default(VENDOR_ID as f64)
+        .about("Vendor id (none assigned)"),
     entry(0x1018, 2, "identity.product_code", Unsigned32)
-        .default(1.0)
+        .default(PRODUCT_CODE as f64)
         .about("Product code: the muscle driver node"),
     entry(0x1018, 3, "identity.revision", Unsigned32)
         .default(crate::heartbeat::PROTOCOL_VERSION as f64)
         .about("Revision number: the wire protocol version"),
-    entry(0x1018, 4, "identity.serial", Unsigned32).about("Serial number (none)"),
+    entry(0x1018, 4, "identity.serial", Unsigned32)
+        .ro(Key::Serial)
+        .about("Serial number: from the board's 96-bit unique id (a simulated node's from its seed)"),
     highest(0x1F50, "program_data.highest", 1),
     entry(0x1F50, 1, "program_data.program_1", Domain)
         .rw(Key::ProgramData)

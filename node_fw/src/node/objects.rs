@@ -12,6 +12,7 @@ use pamrig_protocol::od::{
     self, Access, DataType, DefaultValue, Entry, Key, LOAD_SIGNATURE, MAX_VALUE_LEN, Number,
     SAVE_SIGNATURE,
 };
+use pamrig_protocol::lss::AddressPart;
 use pamrig_protocol::{AbortCode, ErrorCode, Message, NmtState};
 
 use super::Node;
@@ -167,6 +168,7 @@ impl Node {
             // Without a program store there is no program to identify.
             Key::ProgramSoftwareId => Number::Unsigned(0),
             Key::FlashStatus => Number::Unsigned(self.flash_status()),
+            Key::Serial => Number::Unsigned(self.lss.address().part(AddressPart::Serial)),
         })
     }
 
@@ -429,7 +431,8 @@ pub(crate) fn set_config(c: &mut NodeConfig, key: Key, number: Number) -> Result
         | Key::ProgramData
         | Key::ProgramControl
         | Key::ProgramSoftwareId
-        | Key::FlashStatus => return Err(AbortCode::READ_ONLY),
+        | Key::FlashStatus
+        | Key::Serial => return Err(AbortCode::READ_ONLY),
     }
     Ok(())
 }
