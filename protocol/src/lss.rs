@@ -83,6 +83,26 @@ impl LssAddress {
     }
 }
 
+/// The LSS address of a pamrig node with `serial`: the identity object's
+/// vendor id, product code and revision (the protocol version), then the
+/// serial (0x1018:1..=4).
+pub const fn node_address(serial: u32) -> LssAddress {
+    LssAddress::new(
+        crate::od::VENDOR_ID,
+        crate::od::PRODUCT_CODE,
+        crate::heartbeat::PROTOCOL_VERSION as u32,
+        serial,
+    )
+}
+
+/// The standard-table index of a bit rate in bit/s, if it has one.
+pub fn standard_index(bit_rate_bps: u32) -> Option<u8> {
+    STANDARD_BIT_RATES
+        .iter()
+        .find(|(_, bps)| *bps == bit_rate_bps)
+        .map(|(i, _)| *i)
+}
+
 /// The bit rates of CiA 305's standard table (table selector 0), by index.
 pub const STANDARD_BIT_RATES: [(u8, u32); 8] = [
     (0, 1_000_000),

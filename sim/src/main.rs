@@ -38,6 +38,11 @@ struct Cli {
     /// power up from them and their SDO saves go there.
     #[arg(long, value_name = "DIR", requires = "can")]
     storage: Option<PathBuf>,
+    /// Power the nodes up without node ids (jumpers open): each waits in
+    /// LSS for `pamrig node lss assign` (or takes the id LSS stored in
+    /// --storage).
+    #[arg(long, requires = "can")]
+    unconfigured: bool,
 }
 
 fn main() -> ExitCode {
@@ -88,6 +93,16 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     if let Some(dir) = &cli.storage {
         std::fs::create_dir_all(dir)?;
         rig = rig.with_storage(dir);
+    }
+    if cli.unconfigured {
+        rig.unconfigure_nodes();
+        for (i, serial) in pamrig_sim::rig::node_serials(file.seed).iter().enumerate() {
+            let state = match rig.nodes().get(i).and_then(|n| n.node_id()) {
+                Some(id) => format!("node {id} (stored by LSS)"),
+                None => "waiting in LSS".to_owned(),
+            };
+            writeln!(out, "node at muscle {}: serial {serial:08X}, {state}", i + 1)?;
+        }
     }
     let mode = if cli.realtime {
         "real time"

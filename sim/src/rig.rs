@@ -23,6 +23,10 @@ use crate::plant::{Plant, ValveCommand};
 use crate::program_store::MemoryProgramStore;
 use crate::transport::{Transport, TransportError};
 
+mod lss;
+
+pub use lss::node_serials;
+
 /// A node configuration from the nominal model of a plant file: the node
 /// knows the nominal chamber and valves, never the truth.
 pub fn node_config(model: &Model, node: NodeId) -> NodeConfig {
@@ -136,6 +140,10 @@ pub struct Rig {
     wire_clock: Option<VirtualBus>,
     /// Per node, where a program download goes.
     programs: [MemoryProgramStore; 3],
+    /// The nodes power up without ids ([`Rig::unconfigure_nodes`]).
+    unconfigured: bool,
+    /// The virtual bus's standard-table bit-rate index.
+    bus_bit_rate: u8,
 }
 
 /// Whether a frame is the SYNC.
@@ -153,7 +161,13 @@ impl Rig {
     /// A rig of `file`'s truth plant with three nodes on `ports` (node 1, 2, 3),
     /// for a host that sends SYNC every `sync_period_s`.
     pub fn new(file: &PlantFile, ports: Vec<Box<dyn Transport>>, sync_period_s: f64) -> Self {
-        let nodes = RIG_NODES.map(|id| Node::new(node_config(&file.nominal, id)));
+        let serials = node_serials(file.seed);
+        let mut i = 0;
+        let nodes = RIG_NODES.map(|id| {
+            let serial = serials.get(i).copied().unwrap_or_default();
+            i += 1;
+            Node::new(node_config(&file.nominal, id)).with_serial(serial)
+        });
         let n_ports = ports.len();
         let drive = match file.truth.integration.valve_mode {
             ValveMode::Pwm => Drive::Switched,
@@ -174,6 +188,8 @@ impl Rig {
             storage: None,
             wire_clock: None,
             programs: Default::default(),
+            unconfigured: false,
+            bus_bit_rate: lss::DEFAULT_BUS_BIT_RATE,
         }
     }
 
@@ -222,12 +238,10 @@ impl Rig {
     /// Gives each node a storage file in `dir` (`node1.nvm` …) and powers
     /// the nodes up from what it holds; their saves go there from now on.
     pub fn with_storage(mut self, dir: &std::path::Path) -> Self {
-        let mut storage = RIG_NODES.map(|id| FileStorage::in_dir(dir, id));
-        for (node, st) in self.nodes.iter_mut().zip(&mut storage) {
-            *node = Node::boot_from(*node.config(), st);
+        self.storage = Some(RIG_NODES.map(|id| FileStorage::in_dir(dir, id)));
+        for i in 0..self.nodes.len() {
+            self.power_up(i);
         }
-        self.valve_edge_us = [0; 3];
-        self.storage = Some(storage);
         self
     }
 
@@ -239,7 +253,7 @@ impl Rig {
         for (node, edge) in self.nodes.iter_mut().zip(&mut self.valve_edge_us) {
             let mut config = *node.config();
             change(&mut config);
-            *node = Node::new(config);
+            *node = Node::new(config).with_serial(lss::serial_of(node));
             *edge = 0;
         }
     }
@@ -396,7 +410,12 @@ impl Rig {
             bus.set_time_s(self.plant.time_s());
         }
         for i in 0..self.nodes.len().min(self.ports.len()) {
+            self.flush_lss(i)?;
+            let on_bus = self.on_bus_rate(i);
             while let Some(message) = self.nodes[i].pop_transmit() {
+                if !on_bus {
+                    continue;
+                }
                 if let Ok(encoded) = message.encode::<socketcan::CanFrame>() {
                     let frame = CanAnyFrame::from(encoded.frame);
                     let now_us = micros(self.plant.time_s());
@@ -431,6 +450,9 @@ impl Rig {
                 data: frame.data(),
             },
         );
+        if !self.on_bus_rate(i) {
+            return;
+        }
         if let (Some(node), Some(program)) = (self.nodes.get_mut(i), self.programs.get_mut(i)) {
             self.valve_edge_us[i] = 0;
             node.on_frame_with_program(
@@ -582,7 +604,10 @@ impl Rig {
         let states: Vec<String> = self
             .nodes
             .iter()
-            .map(|n| format!("{}:{}", n.config().node_id, n.nmt_state().name()))
+            .map(|n| match n.node_id() {
+                Some(id) => format!("{id}:{}", n.nmt_state().name()),
+                None => format!("serial {:08X}:waiting in LSS", lss::serial_of(n)),
+            })
             .collect();
         format!(
             "t = {:.3} s, {} SYNC, nodes {}",

@@ -46,6 +46,7 @@ enum Command {
 
 mod bus_tools;
 mod firmware_cmd;
+mod lss_cmd;
 mod node_cmd;
 mod pamrig_calibrate_args;
 mod pamrig_campaign_args;

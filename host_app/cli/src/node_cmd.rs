@@ -76,6 +76,12 @@ pub(crate) enum NodeAction {
         #[arg(long, value_name = "FILE")]
         out: PathBuf,
     },
+    /// Node ids by LSS (CiA 305): find the nodes waiting for one, give one.
+    Lss {
+        /// The LSS service.
+        #[command(subcommand)]
+        action: crate::lss_cmd::LssAction,
+    },
     /// What a firmware image holds; with --public-key, whether its
     /// signature verifies (exit status 1 if not).
     Image {
@@ -132,6 +138,9 @@ fn open_session(args: &NodeArgs) -> anyhow::Result<Session> {
 pub(crate) fn run(args: &NodeArgs, mut out: impl Write) -> anyhow::Result<()> {
     match &args.action {
         NodeAction::List { listen_s } => return list(args, *listen_s, out),
+        NodeAction::Lss { action } => {
+            return crate::lss_cmd::run(action, args.can.as_deref(), args.json, out);
+        }
         NodeAction::Keygen { out: path } => return crate::firmware_cmd::keygen(path, out),
         NodeAction::Sign {
             key,
@@ -204,6 +213,7 @@ pub(crate) fn run(args: &NodeArgs, mut out: impl Write) -> anyhow::Result<()> {
         }
         // Answered before a node is chosen.
         NodeAction::List { .. }
+        | NodeAction::Lss { .. }
         | NodeAction::Keygen { .. }
         | NodeAction::Sign { .. }
         | NodeAction::Image { .. } => {}

@@ -7,6 +7,7 @@
 pub mod busload_report;
 pub mod candump;
 pub mod decode;
+pub mod lss_client;
 pub mod od_values;
 pub mod sdo_client;
 mod session;

@@ -62,6 +62,8 @@ pub const HEARTBEAT_PERIOD_S: f64 = 0.1;
 
 pub use pamrig_record::Direction;
 
+mod lss;
+
 /// Sees every frame the session sends and receives: direction, time (s, the
 /// link's clock) and the frame.
 pub type FrameTap = Box<dyn FnMut(Direction, f64, &CanAnyFrame) + Send>;
@@ -727,6 +729,12 @@ impl Session {
     /// The link, for the built-in rig's run-time faults.
     pub fn link_mut(&mut self) -> &mut dyn Link {
         self.link.as_mut()
+    }
+
+    /// Ends the session and gives its link back (to a run that opens its
+    /// own session on the same nodes, after LSS gave them their ids).
+    pub fn into_link(self) -> Box<dyn Link> {
+        self.link
     }
 
     /// Where the session stands.
