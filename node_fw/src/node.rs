@@ -372,7 +372,7 @@ impl Node {
         program: &mut dyn ProgramSink,
     ) {
         if lss::is_lss_request(id) {
-            self.on_lss(data);
+            self.on_lss(data, now_us);
             return;
         }
         if self.waiting || !self.accepts(id) {

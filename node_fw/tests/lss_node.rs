@@ -137,7 +137,6 @@ fn fastscan_assign_store_then_boot_with_the_id_and_keep_it() {
         assert_eq!(node.node_id(), Some(id(n)));
         assert!(node.take_new_node_id());
         node.service_storage(st);
-        tick(node, 5_000_000);
         assert_eq!(
             sent(node),
             [Message::Heartbeat(id(n), Heartbeat::new(NmtState::BootUp))],

@@ -6,7 +6,7 @@
 //! boot-up and no heartbeat, leaves its valves closed and answers nothing
 //! but the LSS master (0x7E5), on 0x7E4. When the master gives it an id
 //! and switches it back to waiting, it boots with that id: a boot-up
-//! message, then heartbeats, as after power-up.
+//! message at once, then heartbeats, as after power-up.
 //!
 //! "Store configuration" keeps the id and the bit rate in the node's
 //! settings pages ([`crate::storage`]) and they are used at the next
@@ -16,7 +16,6 @@
 use pamrig_protocol::NodeId;
 use pamrig_protocol::embedded_can::{Id, StandardId};
 use pamrig_protocol::lss::{LSS_MASTER_ID, LssAddress, UNCONFIGURED};
-use pamrig_protocol::od::{PRODUCT_CODE, VENDOR_ID};
 
 use super::Node;
 use crate::lss::{LssAction, LssSlave, LssStore, LssStoreError};
@@ -45,16 +44,10 @@ pub struct BitRateSwitch {
     pub delay_ms: u16,
 }
 
-/// The LSS address of a pamrig node with `serial`: the identity object's
-/// vendor id, product code and revision (the protocol version), and the
-/// serial (0x1018:1..=4).
+/// The LSS address of a pamrig node with `serial` (the identity object's
+/// four values).
 pub fn lss_address(serial: u32) -> LssAddress {
-    LssAddress::new(
-        VENDOR_ID,
-        PRODUCT_CODE,
-        u32::from(crate::PROTOCOL_VERSION),
-        serial,
-    )
+    pamrig_protocol::lss::node_address(serial)
 }
 
 /// The serial number of a board from the STM32's 96-bit unique id (its
@@ -170,7 +163,7 @@ impl Node {
     }
 
     /// One request of the LSS master.
-    pub(crate) fn on_lss(&mut self, data: &[u8]) {
+    pub(crate) fn on_lss(&mut self, data: &[u8], now_us: u64) {
         let mut pending = Pending::default();
         let (response, action) = self.lss.handle(data, &mut pending);
         if let Some((id, bit_rate_index)) = pending.0 {
@@ -190,7 +183,7 @@ impl Node {
             self.tx_dropped = self.tx_dropped.saturating_add(1);
         }
         match action {
-            Some(LssAction::TakeNodeId(id)) if self.waiting => self.take_node_id(id),
+            Some(LssAction::TakeNodeId(id)) if self.waiting => self.take_node_id(id, now_us),
             Some(LssAction::TakeNodeId(_)) | None => {}
             Some(LssAction::SwitchBitRate { index, delay_ms }) => {
                 self.bit_rate_index = index;
@@ -200,13 +193,15 @@ impl Node {
     }
 
     /// Leaves LSS waiting with `id`: the node resets as after power-up
-    /// with it, and its first tick sends the boot-up.
-    fn take_node_id(&mut self, id: NodeId) {
+    /// with it and sends its boot-up at once (CiA 305: the new id takes
+    /// effect by a reset of communication).
+    fn take_node_id(&mut self, id: NodeId, now_us: u64) {
         self.stored.node_id = id;
         self.factory.node_id = id;
         self.config.node_id = id;
         self.waiting = false;
         self.took_node_id = true;
         self.reset_application();
+        self.heartbeat(now_us);
     }
 }
