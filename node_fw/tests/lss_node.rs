@@ -208,7 +208,7 @@ fn lss_sets_the_bit_rate_and_stores_it() {
 
 #[test]
 fn the_serial_is_in_the_identity_object_and_the_lss_address() {
-    let uid = [0x0032_0044, 0x3138_5111, 0x2037_3635];
+    let uid = [0x44, 0, 0x32, 0, 0x11, 0x51, 0x38, 0x31, 0x35, 0x36, 0x37, 0x20];
     let serial = serial_from_uid(uid);
     assert_eq!(serial, serial_from_uid(uid), "the same board, the same serial");
     let mut other = uid;

@@ -776,3 +776,118 @@ fn canopen_and_pamrig_node_configure_the_nodes_and_a_power_cycle_keeps_what_was_
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The serials `pamrig node lss scan --json` finds, lowest first.
+fn lss_scan_serials() -> Vec<u64> {
+    let out = pamrig_node(&["lss", "scan", "--json"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(|l| {
+            let v: serde_json::Value = serde_json::from_str(l).unwrap();
+            v["serial"].as_u64().unwrap()
+        })
+        .collect()
+}
+
+#[test]
+#[ignore = "needs vcan0: tests/vcan/vm.sh"]
+fn lss_scan_finds_the_nodes_python_canopen_sees_and_assign_gives_ids_that_outlive_a_power_cycle() {
+    let dir = scratch("lss");
+    let storage = dir.join("nvm");
+    let storage = storage.to_str().unwrap();
+    let sim_args = ["--realtime", "--unconfigured", "--storage", storage];
+    let (s, _rx) = serving_sim(&sim_args);
+
+    // python-canopen's LSS master: its own fastscan, and inquiries.
+    let python = std::env::var_os("PAMRIG_PYTHON").unwrap_or_else(|| "python3".into());
+    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("vcan/lss_check.py");
+    let started = Instant::now();
+    let out = Proc::spawn(
+        "lss_check.py",
+        Command::new(python).arg(&script).args(["--iface", IFACE]),
+    )
+    .wait(Duration::from_secs(120));
+    eprintln!(
+        "{}{}lss_check.py took {:?}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr),
+        started.elapsed()
+    );
+    assert!(out.status.success(), "lss_check.py failed");
+    let seen = json(&out);
+    let mut python_serials: Vec<u64> = seen["found"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|a| {
+            let a = a.as_array().unwrap();
+            // pamrig's vendor id, product code and revision.
+            assert_eq!(a[0].as_u64(), Some(0), "{seen}");
+            assert_eq!(a[1].as_u64(), Some(1), "{seen}");
+            assert_eq!(
+                a[2].as_u64(),
+                Some(u64::from(pamrig_protocol::PROTOCOL_VERSION)),
+                "{seen}"
+            );
+            a[3].as_u64().unwrap()
+        })
+        .collect();
+    python_serials.sort_unstable();
+    assert_eq!(python_serials.len(), 3, "{seen}");
+
+    // pamrig's own scan finds the same three (python-canopen left them waiting).
+    let started = Instant::now();
+    let ours = lss_scan_serials();
+    eprintln!("pamrig node lss scan took {:?}", started.elapsed());
+    assert_eq!(ours, python_serials);
+
+    // Ids 1 to 3, lowest serial first; each node boots with its id.
+    for (i, serial) in ours.iter().enumerate() {
+        let id = (i + 1).to_string();
+        let serial = format!("0x{serial:08X}");
+        let out = pamrig_node(&["lss", "assign", "--serial", &serial, "--id", &id, "--json"]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert_eq!(json(&out)["booted"], true, "{}", json(&out));
+    }
+    // An id already on the bus is refused, in words.
+    let taken = pamrig_node(&["lss", "assign", "--serial", "0x1", "--id", "2"]);
+    assert!(!taken.status.success());
+    assert!(
+        String::from_utf8_lossy(&taken.stderr).contains("already on the bus"),
+        "{}",
+        String::from_utf8_lossy(&taken.stderr)
+    );
+    assert!(lss_scan_serials().is_empty(), "none waits any more");
+
+    // Power off and on, still without ids of their own: they boot with
+    // what LSS stored, and tell their serials.
+    drop(s);
+    let (_s, _rx) = serving_sim(&sim_args);
+    let list = pamrig_node(&["list", "--json"]);
+    assert!(
+        list.status.success(),
+        "{}",
+        String::from_utf8_lossy(&list.stderr)
+    );
+    let nodes: Vec<serde_json::Value> = String::from_utf8_lossy(&list.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let listed: Vec<(Option<u64>, Option<u64>)> = nodes
+        .iter()
+        .map(|v| (v["node"].as_u64(), v["identity.serial"].as_u64()))
+        .collect();
+    let expected: Vec<(Option<u64>, Option<u64>)> =
+        ours.iter().zip(1..).map(|(s, n)| (Some(n), Some(*s))).collect();
+    assert_eq!(listed, expected, "{nodes:?}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

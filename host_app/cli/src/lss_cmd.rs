@@ -22,7 +22,11 @@ use pamrig_sim::PlantFile;
 pub(crate) enum LssAction {
     /// Every node that waits for a node id, by fastscan over vendor id,
     /// product code, revision and serial.
-    Scan,
+    Scan {
+        /// How long to wait for a node's answer, ms (on `--can`).
+        #[arg(long, default_value_t = RESPONSE_TIMEOUT.as_millis() as u64, value_name = "MS")]
+        response_ms: u64,
+    },
     /// Give the node with this serial a node id, and store it.
     Assign {
         /// The node's serial, as `scan` shows it (0x… hex, or decimal).
@@ -38,6 +42,9 @@ pub(crate) enum LssAction {
         /// How long to listen for the ids already on the bus first, s.
         #[arg(long, default_value_t = 0.5, value_name = "S")]
         listen_s: f64,
+        /// How long to wait for the node's answer, ms (on `--can`).
+        #[arg(long, default_value_t = RESPONSE_TIMEOUT.as_millis() as u64, value_name = "MS")]
+        response_ms: u64,
     },
 }
 
@@ -96,6 +103,14 @@ fn address_json(a: &LssAddress) -> serde_json::Value {
     })
 }
 
+/// A response wait as typed: 1 ms to 10 s.
+fn wait(ms: u64) -> anyhow::Result<Duration> {
+    if !(1..=10_000).contains(&ms) {
+        anyhow::bail!("--response-ms must be 1 to 10000 ms, got {ms}");
+    }
+    Ok(Duration::from_millis(ms))
+}
+
 /// Runs `pamrig node lss`.
 pub(crate) fn run(
     action: &LssAction,
@@ -106,8 +121,8 @@ pub(crate) fn run(
     let mut session = open(can)?;
     let where_ = can.map(|i| format!(" on {i}")).unwrap_or_default();
     match action {
-        LssAction::Scan => {
-            let found = lss_client::scan(&mut session, RESPONSE_TIMEOUT)?;
+        LssAction::Scan { response_ms } => {
+            let found = lss_client::scan(&mut session, wait(*response_ms)?)?;
             if json {
                 for a in &found {
                     writeln!(out, "{}", address_json(a))?;
@@ -140,13 +155,15 @@ pub(crate) fn run(
             id,
             bitrate,
             listen_s,
+            response_ms,
         } => {
+            let response = wait(*response_ms)?;
             if !(listen_s.is_finite() && (0.0..=60.0).contains(listen_s)) {
                 anyhow::bail!("--listen-s must be 0 to 60 s, got {listen_s}");
             }
             hear(&mut session, can.is_some(), *listen_s)?;
             let boot_ups_before = session.heard().get(id).map_or(0, |h| h.boot_ups);
-            let done = lss_client::assign(&mut session, *serial, *id, *bitrate, RESPONSE_TIMEOUT)?;
+            let done = lss_client::assign(&mut session, *serial, *id, *bitrate, response)?;
             // A node that had no id boots with the new one at once.
             hear(&mut session, can.is_some(), 0.3)?;
             let booted = session

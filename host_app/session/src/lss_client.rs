@@ -20,9 +20,12 @@ use pamrig_protocol::lss::{
 
 use crate::{Session, SessionError};
 
-/// How long a master waits for a slave's answer on a real bus. The
+/// How long a master waits for a slave's answer on a bus, by default
+/// (python-canopen waits 0.5 s). A fastscan waits this long for each bit
+/// no slave answers; an answer later than this is taken for none and the
+/// scan goes wrong, so it must cover the slowest node's answer. The
 /// lockstep rig has answered before the wait starts.
-pub const RESPONSE_TIMEOUT: Duration = Duration::from_millis(25);
+pub const RESPONSE_TIMEOUT: Duration = Duration::from_millis(100);
 
 /// No more nodes than pamrig's node ids are looked for.
 const MAX_FOUND: usize = NodeId::MAX as usize;
@@ -35,7 +38,7 @@ pub enum LssError {
     Session(#[from] SessionError),
     /// No node has this serial (none answered its selection).
     #[error(
-        "no node answers to serial {serial:08X} (LSS address {vendor:08X} {product:08X} \
+        "no node answers to serial 0x{serial:08X} (LSS address {vendor:08X} {product:08X} \
          {revision:08X} {serial:08X}); `pamrig node lss scan` lists the nodes waiting for an id"
     )]
     NotFound {
@@ -119,10 +122,10 @@ pub struct Assigned {
 }
 
 /// Gives the node with `serial` the node id `id` and, with `bit_rate_kbps`,
-/// a bit rate (taken at its next power-up), and has it store them. `heard`
-/// are the node ids heard on the bus: an id among them is refused. The
-/// nodes are switched back to waiting at the end: a node that had no id
-/// boots with `id` then.
+/// a bit rate (taken at its next power-up), and has it store them. An id
+/// the session has heard on the bus ([`Session::heard`]: listen first) is
+/// refused. The nodes are switched back to waiting at the end: a node that
+/// had no id boots with `id` then.
 pub fn assign(
     session: &mut Session,
     serial: u32,

@@ -11,14 +11,21 @@ use pamrig_node_fw::board::transducer::{Calibration, Oversampler};
 use pamrig_node_fw::config::{ADC_OVERSAMPLING, SafeState};
 use pamrig_protocol::NodeId;
 
-/// The node id when no id jumper is fitted.
+/// The node id when no id jumper is fitted: `None`, so a board with its
+/// jumpers open waits in LSS (CiA 305) for an id from
+/// `pamrig node lss assign`, and boots with the one LSS stored after that.
+/// An image built with `Some(id)` runs as that node instead.
+pub(crate) const DEFAULT_NODE_ID: Option<NodeId> = None;
+
+/// The id the node's configuration carries while it waits in LSS (not
+/// used on the bus until LSS gives the real one).
 #[allow(
     clippy::panic,
     reason = "evaluated at compile time: an invalid id fails the build"
 )]
-pub(crate) const DEFAULT_NODE_ID: NodeId = match NodeId::new(1) {
+pub(crate) const PLACEHOLDER_NODE_ID: NodeId = match NodeId::new(1) {
     Some(id) => id,
-    None => panic!("DEFAULT_NODE_ID must lie in 1..=16"),
+    None => panic!("1 is a node id"),
 };
 
 /// What the valves do when the node is not in control: from reset until the

@@ -41,6 +41,7 @@ use embassy_time::{Instant, Timer};
 use pamrig_node_fw::board::bus_off::{BusOffAction, BusOffMonitor};
 use pamrig_node_fw::board::loop_timing::LoopTiming;
 use pamrig_node_fw::board::node_id;
+use pamrig_node_fw::node::serial_from_uid;
 use pamrig_node_fw::config::NodeConfig;
 use pamrig_node_fw::hal::{self, Hardware, MonotonicClock};
 use pamrig_node_fw::node::Node;
@@ -50,8 +51,8 @@ use static_cell::StaticCell;
 
 use crate::can::{CanPort, Plan, RxQueue, TxQueue};
 use crate::config::{
-    BUS_OFF, CAN_CLOCK_HZ, DEFAULT_NODE_ID, IWDG_TIMEOUT_US, LENGTH, OVERSAMPLER, PRESSURE,
-    SAFE_STATE, TIMING_REPORT_US,
+    BUS_OFF, CAN_BITRATE, CAN_CLOCK_HZ, DEFAULT_NODE_ID, IWDG_TIMEOUT_US, LENGTH, OVERSAMPLER,
+    PLACEHOLDER_NODE_ID, PRESSURE, SAFE_STATE, TIMING_REPORT_US,
 };
 use crate::flash_storage::FlashStorage;
 use crate::sensors::{Length, Pressure, adc_config};
@@ -153,17 +154,23 @@ async fn main(_spawner: Spawner) {
         Timer::after_micros(100).await;
         node_id::from_jumpers(jumpers.map(|pin| pin.is_low()), DEFAULT_NODE_ID)
     };
-    let mut node_config = NodeConfig::new(id_node);
+    let mut node_config = NodeConfig::new(id_node.unwrap_or(PLACEHOLDER_NODE_ID));
     node_config.safe_state = SAFE_STATE;
-    // The saved settings, in the two flash pages memory.x reserves.
+    // The saved settings, in the two flash pages memory.x reserves; with no
+    // jumper, the id LSS stored there, else none: it waits in LSS.
     let mut storage = FlashStorage::new(Flash::new_blocking(p.FLASH));
-    let mut node = Node::boot_from(node_config, &mut storage);
-    info!(
-        "pamrig node {}: protocol {}, {} conversions per reading",
-        id_node.get(),
-        pamrig_node_fw::PROTOCOL_VERSION,
-        OVERSAMPLER.ratio
-    );
+    let serial = serial_from_uid(embassy_stm32::uid::uid());
+    let mut node = Node::boot_lss(node_config, id_node, &mut storage).with_serial(serial);
+    match node.node_id() {
+        Some(id) => info!(
+            "pamrig node {}: serial {:08X}, protocol {}, {} conversions per reading",
+            id.get(),
+            serial,
+            pamrig_node_fw::PROTOCOL_VERSION,
+            OVERSAMPLER.ratio
+        ),
+        None => info!("pamrig node without an id: serial {:08X}, waiting in LSS", serial),
+    }
 
     let mut pressure = Pressure::new(
         Adc::new(p.ADC1, adc_config(OVERSAMPLER)),
@@ -178,7 +185,14 @@ async fn main(_spawner: Spawner) {
         LENGTH,
     );
 
-    let plan = Plan::from_predicate(|id| node.accepts(id));
+    // A node waiting in LSS does not know its identifiers yet: the
+    // controller takes every standard frame and `Node::on_frame` filters
+    // them, also once LSS has given the id (until the next power-up).
+    let plan = if node.is_waiting_for_id() {
+        Plan::AllStandard
+    } else {
+        Plan::from_predicate(|id| node.accepts(id))
+    };
     if matches!(plan, Plan::AllStandard) {
         warn!("more accepted identifiers than filter elements: filtering in software");
     }
@@ -250,6 +264,18 @@ async fn main(_spawner: Spawner) {
             },
         );
         watchdog.pet();
+        if node.take_new_node_id()
+            && let Some(id) = node.node_id()
+        {
+            info!("LSS gave node id {}: booted with it", id.get());
+        }
+        if let Some(switch) = node.take_bit_rate_switch() {
+            // Not applied live: the FDCAN timing is set once at start-up.
+            warn!(
+                "LSS bit rate index {} activated: this image keeps {} bit/s until reset",
+                switch.index, CAN_BITRATE
+            );
+        }
 
         let operational = node.nmt_state() == NmtState::Operational;
         if safe_state_forced && operational && !bus_off.latched() {

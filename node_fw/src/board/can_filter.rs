@@ -81,9 +81,9 @@ mod tests {
         ids.iter().map(|id| id.as_raw()).collect()
     }
 
-    /// A node takes NMT, SYNC, its setpoint and its SDO requests, and its own
-    /// EMCY, SAMPLE, SDO response and HEARTBEAT identifiers, on which only a
-    /// foreign transmitter can send.
+    /// A node takes NMT, SYNC, its setpoint and its SDO requests, the LSS
+    /// master's requests, and its own EMCY, SAMPLE, SDO response and
+    /// HEARTBEAT identifiers, on which only a foreign transmitter can send.
     #[test]
     fn every_node_passes_its_inputs_and_its_own_identifiers_only() {
         for id in NodeId::all() {
@@ -103,6 +103,7 @@ mod tests {
                     MessageKind::SdoResponse.cob_id(id),
                     MessageKind::SdoRequest.cob_id(id),
                     MessageKind::Heartbeat.cob_id(id),
+                    pamrig_protocol::lss::LSS_MASTER_ID,
                 ],
                 "node {id:?}"
             );
@@ -136,7 +137,7 @@ mod tests {
     #[test]
     fn pairs_cover_each_identifier_once_and_repeat_an_odd_last_one() {
         let node = Node::new(NodeConfig::new(NodeId::new(2).unwrap()));
-        let plan = FilterPlan::<8>::from_predicate(|f| node.accepts(f));
+        let plan = FilterPlan::<10>::from_predicate(|f| node.accepts(f));
         let pairs: std::vec::Vec<(u16, u16)> = plan
             .pairs()
             .map(|(a, b)| (a.as_raw(), b.as_raw()))
@@ -147,7 +148,8 @@ mod tests {
                 (0x000, 0x080),
                 (0x082, 0x182),
                 (0x202, 0x582),
-                (0x602, 0x702)
+                (0x602, 0x702),
+                (0x7E5, 0x7E5)
             ]
         );
         // An odd count repeats the last identifier in its pair.

@@ -50,17 +50,13 @@ pub fn lss_address(serial: u32) -> LssAddress {
     pamrig_protocol::lss::node_address(serial)
 }
 
-/// The serial number of a board from the STM32's 96-bit unique id (its
-/// three words as the reference manual numbers them, UID[31:0] first):
-/// their CRC-32, which tells apart ids that differ in any bit (lot, wafer,
-/// x-y position on the wafer) and spreads them over the 32 bits the
-/// identity object has.
-pub fn serial_from_uid(uid: [u32; 3]) -> u32 {
-    let mut bytes = [0u8; 12];
-    for (chunk, word) in bytes.chunks_exact_mut(4).zip(uid) {
-        chunk.copy_from_slice(&word.to_le_bytes());
-    }
-    crate::storage::crc32(&bytes)
+/// The serial number of a board from the STM32's 96-bit unique id, its 12
+/// bytes as they lie in memory (UID[31:0] first, little-endian, as
+/// `embassy_stm32::uid::uid` reads them): their CRC-32, which tells apart
+/// ids that differ in any bit (lot, wafer, x-y position on the wafer) and
+/// spreads them over the 32 bits the identity object has.
+pub fn serial_from_uid(uid: [u8; 12]) -> u32 {
+    crate::storage::crc32(&uid)
 }
 
 /// Whether `id` is the LSS master's identifier.
