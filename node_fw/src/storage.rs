@@ -22,12 +22,12 @@
 //! LSS reads a page with them as before, since they lie outside its records.
 
 use pamrig_protocol::lss::{UNCONFIGURED, standard_bit_rate};
-use pamrig_protocol::{ErrorCode, NodeId};
 use pamrig_protocol::od::{self, Access, DICTIONARY, Entry, Key, MAX_VALUE_LEN};
+use pamrig_protocol::{ErrorCode, NodeId};
 
 use crate::config::NodeConfig;
-use crate::node::{LssRecord, Node};
 use crate::node::objects::set_config;
+use crate::node::{LssRecord, Node};
 use crate::sdo_server::Dictionary;
 
 /// Bytes in one page.
@@ -305,20 +305,22 @@ pub fn load<S: Storage>(storage: &mut S, defaults: NodeConfig) -> Loaded {
     }
     let mut config = defaults;
     match best {
-        Some((page, seq, buf)) => match apply_page(&buf, &mut config).and_then(|()| lss_block(&buf)) {
-            Ok(lss) => Loaded {
-                config,
-                from: Some((page, seq)),
-                fault: None,
-                lss,
-            },
-            Err(e) => Loaded {
-                config: defaults,
-                from: None,
-                fault: Some(e),
-                lss: None,
-            },
-        },
+        Some((page, seq, buf)) => {
+            match apply_page(&buf, &mut config).and_then(|()| lss_block(&buf)) {
+                Ok(lss) => Loaded {
+                    config,
+                    from: Some((page, seq)),
+                    fault: None,
+                    lss,
+                },
+                Err(e) => Loaded {
+                    config: defaults,
+                    from: None,
+                    fault: Some(e),
+                    lss: None,
+                },
+            }
+        }
         None => Loaded {
             config,
             from: None,

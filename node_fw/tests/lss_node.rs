@@ -104,11 +104,10 @@ fn fastscan_assign_store_then_boot_with_the_id_and_keep_it() {
         .collect();
     assert!(nodes.iter().all(Node::is_waiting_for_id));
     for n in 1..=3u8 {
-        let found = fastscan::<()>(|r| {
-            Ok(send(&mut nodes, r).contains(&LssResponse::IdentifySlave))
-        })
-        .unwrap()
-        .unwrap();
+        let found =
+            fastscan::<()>(|r| Ok(send(&mut nodes, r).contains(&LssResponse::IdentifySlave)))
+                .unwrap()
+                .unwrap();
         assert_eq!(found, lss_address(found.part(AddressPart::Serial)));
         assert_eq!(
             send(&mut nodes, LssRequest::ConfigureNodeId { node_id: n }),
@@ -183,7 +182,10 @@ fn lss_sets_the_bit_rate_and_stores_it() {
     }
     assert_eq!(last, [LssResponse::SwitchStateSelective]);
     assert_eq!(
-        send(&mut nodes, LssRequest::ConfigureBitTiming { table: 0, index: 2 }),
+        send(
+            &mut nodes,
+            LssRequest::ConfigureBitTiming { table: 0, index: 2 }
+        ),
         [LssResponse::ConfigureBitTiming {
             error: 0,
             specific: 0
@@ -208,9 +210,15 @@ fn lss_sets_the_bit_rate_and_stores_it() {
 
 #[test]
 fn the_serial_is_in_the_identity_object_and_the_lss_address() {
-    let uid = [0x44, 0, 0x32, 0, 0x11, 0x51, 0x38, 0x31, 0x35, 0x36, 0x37, 0x20];
+    let uid = [
+        0x44, 0, 0x32, 0, 0x11, 0x51, 0x38, 0x31, 0x35, 0x36, 0x37, 0x20,
+    ];
     let serial = serial_from_uid(uid);
-    assert_eq!(serial, serial_from_uid(uid), "the same board, the same serial");
+    assert_eq!(
+        serial,
+        serial_from_uid(uid),
+        "the same board, the same serial"
+    );
     let mut other = uid;
     other[2] ^= 1;
     assert_ne!(serial, serial_from_uid(other));

@@ -101,7 +101,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 Some(id) => format!("node {id} (stored by LSS)"),
                 None => "waiting in LSS".to_owned(),
             };
-            writeln!(out, "node at muscle {}: serial {serial:08X}, {state}", i + 1)?;
+            writeln!(
+                out,
+                "node at muscle {}: serial {serial:08X}, {state}",
+                i + 1
+            )?;
         }
     }
     let mode = if cli.realtime {

@@ -886,8 +886,11 @@ fn lss_scan_finds_the_nodes_python_canopen_sees_and_assign_gives_ids_that_outliv
         .iter()
         .map(|v| (v["node"].as_u64(), v["identity.serial"].as_u64()))
         .collect();
-    let expected: Vec<(Option<u64>, Option<u64>)> =
-        ours.iter().zip(1..).map(|(s, n)| (Some(n), Some(*s))).collect();
+    let expected: Vec<(Option<u64>, Option<u64>)> = ours
+        .iter()
+        .zip(1..)
+        .map(|(s, n)| (Some(n), Some(*s)))
+        .collect();
     assert_eq!(listed, expected, "{nodes:?}");
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -68,7 +68,8 @@ fn open(can: Option<&str>) -> anyhow::Result<Session> {
         None => {
             let plant = PlantFile::ideal_plant().context("loading the default plant")?;
             let rig = BuiltinRig::new(&plant, 0.002);
-            rig.handle().with_mut(pamrig_sim::rig::Rig::unconfigure_nodes);
+            rig.handle()
+                .with_mut(pamrig_sim::rig::Rig::unconfigure_nodes);
             Session::new(Box::new(rig), Supervision::default())
         }
         Some(iface) => {

@@ -336,10 +336,10 @@ fn list(args: &NodeArgs, listen_s: f64, mut out: impl Write) -> anyhow::Result<(
             Some(Ok(r)) if r.entry.data_type == pamrig_protocol::od::DataType::VisibleString => {
                 String::from_utf8_lossy(&r.bytes).into_owned()
             }
-            Some(Ok(r)) if name == "identity.serial" => r
-                .bytes
-                .first_chunk::<4>()
-                .map_or_else(|| r.value_text(), |b| format!("0x{:08X}", u32::from_le_bytes(*b))),
+            Some(Ok(r)) if name == "identity.serial" => r.bytes.first_chunk::<4>().map_or_else(
+                || r.value_text(),
+                |b| format!("0x{:08X}", u32::from_le_bytes(*b)),
+            ),
             Some(Ok(r)) if name == "error_register" => {
                 format!("0x{:02X}", r.bytes.first().copied().unwrap_or_default())
             }

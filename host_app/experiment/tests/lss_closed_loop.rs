@@ -53,7 +53,11 @@ fn fastscan_finds_three_unconfigured_nodes_assigns_ids_1_to_3_and_the_rig_runs_c
     for (i, serial) in serials.iter().enumerate() {
         let id = i as u8 + 1;
         lss_client::assign(&mut s, *serial, id, None, t).unwrap();
-        assert_eq!(s.heard().get(&id).map(|h| h.boot_ups), Some(1), "node {id} booted");
+        assert_eq!(
+            s.heard().get(&id).map(|h| h.boot_ups),
+            Some(1),
+            "node {id} booted"
+        );
     }
     assert!(lss_client::scan(&mut s, t).unwrap().is_empty());
 

@@ -193,13 +193,21 @@ fn configure(
         Some(LssResponse::Inquired { value, .. }) => u8::try_from(value).ok().and_then(NodeId::new),
         _ => None,
     };
-    let r = ask(session, LssRequest::ConfigureNodeId { node_id: id.get() }, timeout)?;
+    let r = ask(
+        session,
+        LssRequest::ConfigureNodeId { node_id: id.get() },
+        timeout,
+    )?;
     confirmed("configure node id", r, |r| match r {
         LssResponse::ConfigureNodeId { error, specific } => Some((error, specific)),
         _ => None,
     })?;
     if let Some(index) = bit_rate {
-        let r = ask(session, LssRequest::ConfigureBitTiming { table: 0, index }, timeout)?;
+        let r = ask(
+            session,
+            LssRequest::ConfigureBitTiming { table: 0, index },
+            timeout,
+        )?;
         confirmed("configure bit timing", r, |r| match r {
             LssResponse::ConfigureBitTiming { error, specific } => Some((error, specific)),
             _ => None,

@@ -130,7 +130,11 @@ fn a_bit_rate_set_by_lss_takes_the_node_off_a_bus_of_another_rate() {
     )
     .unwrap();
     let answers = s
-        .lss_request(&LssRequest::ConfigureBitTiming { table: 0, index: 2 }, T, false)
+        .lss_request(
+            &LssRequest::ConfigureBitTiming { table: 0, index: 2 },
+            T,
+            false,
+        )
         .unwrap();
     assert_eq!(answers.len(), 3);
     s.lss_request(&LssRequest::ActivateBitTiming { delay_ms: 10 }, T, false)

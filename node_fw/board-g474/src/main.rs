@@ -41,10 +41,10 @@ use embassy_time::{Instant, Timer};
 use pamrig_node_fw::board::bus_off::{BusOffAction, BusOffMonitor};
 use pamrig_node_fw::board::loop_timing::LoopTiming;
 use pamrig_node_fw::board::node_id;
-use pamrig_node_fw::node::serial_from_uid;
 use pamrig_node_fw::config::NodeConfig;
 use pamrig_node_fw::hal::{self, Hardware, MonotonicClock};
 use pamrig_node_fw::node::Node;
+use pamrig_node_fw::node::serial_from_uid;
 use pamrig_protocol::NmtState;
 use panic_probe as _;
 use static_cell::StaticCell;
@@ -169,7 +169,10 @@ async fn main(_spawner: Spawner) {
             pamrig_node_fw::PROTOCOL_VERSION,
             OVERSAMPLER.ratio
         ),
-        None => info!("pamrig node without an id: serial {:08X}, waiting in LSS", serial),
+        None => info!(
+            "pamrig node without an id: serial {:08X}, waiting in LSS",
+            serial
+        ),
     }
 
     let mut pressure = Pressure::new(

@@ -8,11 +8,11 @@
 //! "save" to 0x1010 makes the configuration the one a reset restores;
 //! "load" to 0x1011 makes the defaults that one.
 
+use pamrig_protocol::lss::AddressPart;
 use pamrig_protocol::od::{
     self, Access, DataType, DefaultValue, Entry, Key, LOAD_SIGNATURE, MAX_VALUE_LEN, Number,
     SAVE_SIGNATURE,
 };
-use pamrig_protocol::lss::AddressPart;
 use pamrig_protocol::{AbortCode, ErrorCode, Message, NmtState};
 
 use super::Node;

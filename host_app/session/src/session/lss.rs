@@ -18,8 +18,11 @@ fn is_lss_response(frame: &CanAnyFrame) -> bool {
 impl Session {
     /// Sends one LSS request and collects the slaves' responses that come
     /// within `timeout` (wall clock; the lockstep rig has answered once the
-    /// request has settled). With `first_only`, returns at the first one
-    /// (a fastscan step only asks whether any slave answered). A response
+    /// request has settled). With `first_only`, returns soon after the
+    /// first one (a fastscan step only asks whether any slave answered):
+    /// the other slaves' copies of it are waited for a fifth of `timeout`
+    /// more, so that they are not taken for answers to the next request.
+    /// A response
     /// that does not decode is counted as rejected. Every other frame is
     /// handled as in a cycle.
     pub fn lss_request(
@@ -51,7 +54,7 @@ impl Session {
             tap(Direction::Tx, self.link.time_s(), &frame);
         }
         self.link.settle()?;
-        let deadline = Instant::now() + timeout;
+        let mut deadline = Instant::now() + timeout;
         let mut responses = Vec::new();
         while let Some((t, frame)) = self.link.recv(Some(deadline))? {
             if !is_lss_response(&frame) {
@@ -63,8 +66,8 @@ impl Session {
                 Ok(r) => responses.push(r),
                 Err(_) => self.stats.rejected_frames += 1,
             }
-            if first_only {
-                break;
+            if first_only && responses.len() == 1 {
+                deadline = deadline.min(Instant::now() + timeout / 5);
             }
         }
         Ok(responses)
