@@ -763,14 +763,16 @@ fn a_critical_write_during_a_run_shows_the_abort_code_and_its_meaning() {
 #[test]
 fn the_node_table_shows_each_nodes_firmware_and_serial_read_by_sdo() {
     let rig = Rig::new();
-    for node in 1..=3 {
+    // Each simulated node's serial is drawn from the plant's seed.
+    let serials = pamrig_sim::rig::node_serials(PlantFile::ideal_plant().unwrap().seed);
+    for (node, serial) in (1..=3).zip(serials) {
         assert_eq!(
             rig.ui.state().node_panel().plain(node, "software_version"),
             Some(env!("CARGO_PKG_VERSION"))
         );
         assert_eq!(
             rig.ui.state().node_panel().plain(node, "identity.serial"),
-            Some("0")
+            Some(serial.to_string().as_str())
         );
     }
     rig.ui.get_by_label("firmware");
