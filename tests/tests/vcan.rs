@@ -677,6 +677,20 @@ fn pamrig_node(args: &[&str]) -> Output {
     Proc::spawn("pamrig node", &mut cmd).wait(Duration::from_secs(60))
 }
 
+/// `pamrig node ARGS --can vcan0`, which must succeed: its JSON lines.
+fn pamrig_node_json_lines(args: &[&str]) -> Vec<serde_json::Value> {
+    let out = pamrig_node(args);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
+
 /// The value of `pamrig node get --node N ENTRY --json`.
 fn node_value(node: &str, entry: &str) -> f64 {
     let out = pamrig_node(&["get", "--node", node, entry, "--json"]);
@@ -754,16 +768,7 @@ fn canopen_and_pamrig_node_configure_the_nodes_and_a_power_cycle_keeps_what_was_
     assert_eq!(node_value("1", "pressure_loop.k3"), 5.0);
 
     // Who is on the bus: listened to, not commanded (no SYNC, no NMT).
-    let list = pamrig_node(&["list", "--json"]);
-    assert!(
-        list.status.success(),
-        "{}",
-        String::from_utf8_lossy(&list.stderr)
-    );
-    let nodes: Vec<serde_json::Value> = String::from_utf8_lossy(&list.stdout)
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect();
+    let nodes = pamrig_node_json_lines(&["list", "--json"]);
     assert_eq!(
         nodes.iter().map(|v| v["node"].as_u64()).collect::<Vec<_>>(),
         [Some(1), Some(2), Some(3)],
@@ -779,18 +784,9 @@ fn canopen_and_pamrig_node_configure_the_nodes_and_a_power_cycle_keeps_what_was_
 
 /// The serials `pamrig node lss scan --json` finds, lowest first.
 fn lss_scan_serials() -> Vec<u64> {
-    let out = pamrig_node(&["lss", "scan", "--json"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout)
-        .lines()
-        .map(|l| {
-            let v: serde_json::Value = serde_json::from_str(l).unwrap();
-            v["serial"].as_u64().unwrap()
-        })
+    pamrig_node_json_lines(&["lss", "scan", "--json"])
+        .iter()
+        .map(|v| v["serial"].as_u64().unwrap())
         .collect()
 }
 
@@ -872,16 +868,7 @@ fn lss_scan_finds_the_nodes_python_canopen_sees_and_assign_gives_ids_that_outliv
     // what LSS stored, and tell their serials.
     drop(s);
     let (_s, _rx) = serving_sim(&sim_args);
-    let list = pamrig_node(&["list", "--json"]);
-    assert!(
-        list.status.success(),
-        "{}",
-        String::from_utf8_lossy(&list.stderr)
-    );
-    let nodes: Vec<serde_json::Value> = String::from_utf8_lossy(&list.stdout)
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect();
+    let nodes = pamrig_node_json_lines(&["list", "--json"]);
     let listed: Vec<(Option<u64>, Option<u64>)> = nodes
         .iter()
         .map(|v| (v["node"].as_u64(), v["identity.serial"].as_u64()))
