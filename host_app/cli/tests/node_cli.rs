@@ -233,3 +233,48 @@ fn keygen_sign_and_image_make_and_check_a_signed_image() {
     assert!(!ok && err.contains("not a public key"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn lss_scan_lists_the_built_in_rigs_waiting_nodes_and_assign_gives_an_id() {
+    let (ok, out, err) = pamrig(&["node", "lss", "scan", "--json"]);
+    assert!(ok, "{err}");
+    let found: Vec<serde_json::Value> = out
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(found.len(), 3, "{out}");
+    let serials: Vec<u64> = found
+        .iter()
+        .map(|v| v["serial"].as_u64().unwrap())
+        .collect();
+    assert!(
+        serials.windows(2).all(|w| w[0] < w[1]),
+        "lowest first: {serials:?}"
+    );
+    for v in &found {
+        assert_eq!(v["product_code"], 1);
+        assert_eq!(v["revision"], u64::from(pamrig_protocol::PROTOCOL_VERSION));
+    }
+    let serial = found[1]["serial_hex"].as_str().unwrap();
+    let (ok, out, err) = pamrig(&["node", "lss", "assign", "--serial", serial, "--id", "7"]);
+    assert!(ok, "{err}");
+    assert!(
+        out.contains(&format!("serial {serial}: node id 7 stored")),
+        "{out}"
+    );
+    assert!(out.contains("node 7 booted"), "{out}");
+    assert!(out.contains("built-in rig"), "{out}");
+    // Refused in words.
+    for (args, words) in [
+        (["--serial", serial, "--id", "17"], "out of range"),
+        (
+            ["--serial", "0x1", "--id", "4"],
+            "no node answers to serial 0x00000001",
+        ),
+        (["--serial", "banana", "--id", "4"], "is not a serial"),
+    ] {
+        let (ok, _, err) = pamrig(&[&["node", "lss", "assign"][..], &args[..]].concat());
+        assert!(!ok, "{args:?}");
+        assert!(err.contains(words), "{args:?}: {err}");
+    }
+}
