@@ -152,14 +152,15 @@ fn commands_for_other_nodes_are_ignored() {
 }
 
 #[test]
-fn the_acceptance_filter_takes_nmt_sync_this_nodes_setpoint_and_sdo_requests_and_its_own_identifiers()
+fn the_acceptance_filter_takes_nmt_sync_this_nodes_setpoint_and_sdo_requests_lss_and_its_own_identifiers()
  {
     let node = Node::new(NodeConfig::new(me()));
     let accepted: Vec<u16> = (0..0x800)
         .filter(|&raw| node.accepts(Id::Standard(StandardId::new(raw).unwrap())))
         .collect();
     let me = u16::from(ME);
-    // NMT, SYNC, EMCY_2, SAMPLE_2, SETPOINT_2, SDO_TX_2, SDO_RX_2, HEARTBEAT_2.
+    // NMT, SYNC, EMCY_2, SAMPLE_2, SETPOINT_2, SDO_TX_2, SDO_RX_2,
+    // HEARTBEAT_2, and the LSS master's requests.
     assert_eq!(
         accepted,
         [
@@ -170,7 +171,8 @@ fn the_acceptance_filter_takes_nmt_sync_this_nodes_setpoint_and_sdo_requests_and
             0x200 + me,
             0x580 + me,
             0x600 + me,
-            0x700 + me
+            0x700 + me,
+            0x7E5
         ]
     );
     let extended = pamrig_protocol::embedded_can::ExtendedId::new(0x080).unwrap();
