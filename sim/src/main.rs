@@ -40,6 +40,11 @@ struct Cli {
     /// changes. A missing file is a node fresh from the factory.
     #[arg(long, value_name = "DIR", requires = "can")]
     storage: Option<PathBuf>,
+    /// Power the nodes up without node ids (jumpers open): each waits in
+    /// LSS for `pamrig node lss assign` (or takes the id LSS stored in
+    /// --storage).
+    #[arg(long, requires = "can")]
+    unconfigured: bool,
     /// The public key (`KEY.pub` of `pamrig node keygen`) the nodes'
     /// bootloaders check firmware images against; default: the simulated
     /// rig's development key, whose secret is public.
@@ -128,6 +133,20 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 i + 1,
                 b.header.version_str(),
                 b.boot
+            )?;
+        }
+    }
+    if cli.unconfigured {
+        rig.unconfigure_nodes();
+        for (i, serial) in pamrig_sim::rig::node_serials(file.seed).iter().enumerate() {
+            let state = match rig.nodes().get(i).and_then(|n| n.node_id()) {
+                Some(id) => format!("node {id} (stored by LSS)"),
+                None => "waiting in LSS".to_owned(),
+            };
+            writeln!(
+                out,
+                "node at muscle {}: serial {serial:08X}, {state}",
+                i + 1
             )?;
         }
     }

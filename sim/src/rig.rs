@@ -23,6 +23,10 @@ use crate::plant::{Plant, ValveCommand};
 use crate::program_store::{FirmwareFileError, NodeFirmware, dev_public_key};
 use crate::transport::{Transport, TransportError};
 
+mod lss;
+
+pub use lss::node_serials;
+
 /// A node configuration from the nominal model of a plant file: the node
 /// knows the nominal chamber and valves, never the truth.
 pub fn node_config(model: &Model, node: NodeId) -> NodeConfig {
@@ -136,6 +140,10 @@ pub struct Rig {
     wire_clock: Option<VirtualBus>,
     /// Per node, its flash and bootloader: where a program download goes.
     firmware: [NodeFirmware; 3],
+    /// The nodes power up without ids ([`Rig::unconfigure_nodes`]).
+    unconfigured: bool,
+    /// The virtual bus's standard-table bit-rate index.
+    bus_bit_rate: u8,
 }
 
 /// Whether a frame is the SYNC.
@@ -168,7 +176,13 @@ impl Rig {
     /// A rig of `file`'s truth plant with three nodes on `ports` (node 1, 2, 3),
     /// for a host that sends SYNC every `sync_period_s`.
     pub fn new(file: &PlantFile, ports: Vec<Box<dyn Transport>>, sync_period_s: f64) -> Self {
-        let nodes = RIG_NODES.map(|id| Node::new(node_config(&file.nominal, id)));
+        let serials = node_serials(file.seed);
+        let mut i = 0;
+        let nodes = RIG_NODES.map(|id| {
+            let serial = serials.get(i).copied().unwrap_or_default();
+            i += 1;
+            Node::new(node_config(&file.nominal, id)).with_serial(serial)
+        });
         let n_ports = ports.len();
         let drive = match file.truth.integration.valve_mode {
             ValveMode::Pwm => Drive::Switched,
@@ -189,6 +203,8 @@ impl Rig {
             storage: None,
             wire_clock: None,
             firmware: RIG_NODES.map(|_| NodeFirmware::factory(dev_public_key())),
+            unconfigured: false,
+            bus_bit_rate: lss::DEFAULT_BUS_BIT_RATE,
         }
     }
 
@@ -289,16 +305,14 @@ impl Rig {
         dir: &std::path::Path,
         trusted_key: [u8; 32],
     ) -> Result<(), FirmwareFileError> {
-        let mut storage = RIG_NODES.map(|id| FileStorage::in_dir(dir, id));
         for (i, id) in RIG_NODES.iter().enumerate() {
             let path = dir.join(format!("node{id}.flash"));
             self.firmware[i] = NodeFirmware::load(&path, trusted_key)?;
         }
-        for (node, st) in self.nodes.iter_mut().zip(&mut storage) {
-            *node = Node::boot_from(*node.config(), st);
+        self.storage = Some(RIG_NODES.map(|id| FileStorage::in_dir(dir, id)));
+        for i in 0..self.nodes.len() {
+            self.power_up(i);
         }
-        self.valve_edge_us = [0; 3];
-        self.storage = Some(storage);
         Ok(())
     }
 
@@ -310,7 +324,7 @@ impl Rig {
         for (node, edge) in self.nodes.iter_mut().zip(&mut self.valve_edge_us) {
             let mut config = *node.config();
             change(&mut config);
-            *node = Node::new(config);
+            *node = Node::new(config).with_serial(lss::serial_of(node));
             *edge = 0;
         }
     }
@@ -468,9 +482,14 @@ impl Rig {
         }
         for i in 0..self.nodes.len().min(self.ports.len()) {
             let runs = self.firmware.get(i).is_some_and(NodeFirmware::runs);
+            if runs {
+                self.flush_lss(i)?;
+            }
+            // A node whose bootloader could not boot, or on another bit
+            // rate than the bus, is not heard.
+            let heard = runs && self.on_bus_rate(i);
             while let Some(message) = self.nodes[i].pop_transmit() {
-                if !runs {
-                    // Its bootloader could not boot: the node is silent.
+                if !heard {
                     continue;
                 }
                 if let Ok(encoded) = message.encode::<socketcan::CanFrame>() {
@@ -515,6 +534,9 @@ impl Rig {
                 data: frame.data(),
             },
         );
+        if !self.on_bus_rate(i) {
+            return;
+        }
         if let (Some(node), Some(fw)) = (self.nodes.get_mut(i), self.firmware.get_mut(i)) {
             if !fw.runs() {
                 return;
@@ -674,7 +696,10 @@ impl Rig {
         let states: Vec<String> = self
             .nodes
             .iter()
-            .map(|n| format!("{}:{}", n.config().node_id, n.nmt_state().name()))
+            .map(|n| match n.node_id() {
+                Some(id) => format!("{id}:{}", n.nmt_state().name()),
+                None => format!("serial {:08X}:waiting in LSS", lss::serial_of(n)),
+            })
             .collect();
         format!(
             "t = {:.3} s, {} SYNC, nodes {}",

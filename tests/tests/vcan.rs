@@ -677,6 +677,20 @@ fn pamrig_node(args: &[&str]) -> Output {
     Proc::spawn("pamrig node", &mut cmd).wait(Duration::from_secs(60))
 }
 
+/// `pamrig node ARGS --can vcan0`, which must succeed: its JSON lines.
+fn pamrig_node_json_lines(args: &[&str]) -> Vec<serde_json::Value> {
+    let out = pamrig_node(args);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
+
 /// The value of `pamrig node get --node N ENTRY --json`.
 fn node_value(node: &str, entry: &str) -> f64 {
     let out = pamrig_node(&["get", "--node", node, entry, "--json"]);
@@ -754,16 +768,7 @@ fn canopen_and_pamrig_node_configure_the_nodes_and_a_power_cycle_keeps_what_was_
     assert_eq!(node_value("1", "pressure_loop.k3"), 5.0);
 
     // Who is on the bus: listened to, not commanded (no SYNC, no NMT).
-    let list = pamrig_node(&["list", "--json"]);
-    assert!(
-        list.status.success(),
-        "{}",
-        String::from_utf8_lossy(&list.stderr)
-    );
-    let nodes: Vec<serde_json::Value> = String::from_utf8_lossy(&list.stdout)
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect();
+    let nodes = pamrig_node_json_lines(&["list", "--json"]);
     assert_eq!(
         nodes.iter().map(|v| v["node"].as_u64()).collect::<Vec<_>>(),
         [Some(1), Some(2), Some(3)],
@@ -788,6 +793,14 @@ fn pamrig_offline(args: &[&str]) -> Output {
         String::from_utf8_lossy(&out.stderr)
     );
     out
+}
+
+/// The serials `pamrig node lss scan --json` finds, lowest first.
+fn lss_scan_serials() -> Vec<u64> {
+    pamrig_node_json_lines(&["lss", "scan", "--json"])
+        .iter()
+        .map(|v| v["serial"].as_u64().unwrap())
+        .collect()
 }
 
 #[test]
@@ -943,5 +956,97 @@ fn pamrig_node_flash_and_canopen_block_download_update_the_simulated_nodes() {
             (3, "0.3.0".to_owned())
         ]
     );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+#[ignore = "needs vcan0: tests/vcan/vm.sh"]
+fn lss_scan_finds_the_nodes_python_canopen_sees_and_assign_gives_ids_that_outlive_a_power_cycle() {
+    let dir = scratch("lss");
+    let storage = dir.join("nvm");
+    let storage = storage.to_str().unwrap();
+    let sim_args = ["--realtime", "--unconfigured", "--storage", storage];
+    let (s, _rx) = serving_sim(&sim_args);
+
+    // python-canopen's LSS master: its own fastscan, and inquiries.
+    let python = std::env::var_os("PAMRIG_PYTHON").unwrap_or_else(|| "python3".into());
+    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("vcan/lss_check.py");
+    let started = Instant::now();
+    let out = Proc::spawn(
+        "lss_check.py",
+        Command::new(python).arg(&script).args(["--iface", IFACE]),
+    )
+    .wait(Duration::from_secs(120));
+    eprintln!(
+        "{}{}lss_check.py took {:?}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr),
+        started.elapsed()
+    );
+    assert!(out.status.success(), "lss_check.py failed");
+    let seen = json(&out);
+    let mut python_serials: Vec<u64> = seen["found"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|a| {
+            let a = a.as_array().unwrap();
+            // pamrig's vendor id, product code and revision.
+            assert_eq!(a[0].as_u64(), Some(0), "{seen}");
+            assert_eq!(a[1].as_u64(), Some(1), "{seen}");
+            assert_eq!(
+                a[2].as_u64(),
+                Some(u64::from(pamrig_protocol::PROTOCOL_VERSION)),
+                "{seen}"
+            );
+            a[3].as_u64().unwrap()
+        })
+        .collect();
+    python_serials.sort_unstable();
+    assert_eq!(python_serials.len(), 3, "{seen}");
+
+    // pamrig's own scan finds the same three (python-canopen left them waiting).
+    let started = Instant::now();
+    let ours = lss_scan_serials();
+    eprintln!("pamrig node lss scan took {:?}", started.elapsed());
+    assert_eq!(ours, python_serials);
+
+    // Ids 1 to 3, lowest serial first; each node boots with its id.
+    for (i, serial) in ours.iter().enumerate() {
+        let id = (i + 1).to_string();
+        let serial = format!("0x{serial:08X}");
+        let out = pamrig_node(&["lss", "assign", "--serial", &serial, "--id", &id, "--json"]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert_eq!(json(&out)["booted"], true, "{}", json(&out));
+    }
+    // An id already on the bus is refused, in words.
+    let taken = pamrig_node(&["lss", "assign", "--serial", "0x1", "--id", "2"]);
+    assert!(!taken.status.success());
+    assert!(
+        String::from_utf8_lossy(&taken.stderr).contains("already on the bus"),
+        "{}",
+        String::from_utf8_lossy(&taken.stderr)
+    );
+    assert!(lss_scan_serials().is_empty(), "none waits any more");
+
+    // Power off and on, still without ids of their own: they boot with
+    // what LSS stored, and tell their serials.
+    drop(s);
+    let (_s, _rx) = serving_sim(&sim_args);
+    let nodes = pamrig_node_json_lines(&["list", "--json"]);
+    let listed: Vec<(Option<u64>, Option<u64>)> = nodes
+        .iter()
+        .map(|v| (v["node"].as_u64(), v["identity.serial"].as_u64()))
+        .collect();
+    let expected: Vec<(Option<u64>, Option<u64>)> = ours
+        .iter()
+        .zip(1..)
+        .map(|(s, n)| (Some(n), Some(*s)))
+        .collect();
+    assert_eq!(listed, expected, "{nodes:?}");
     let _ = std::fs::remove_dir_all(&dir);
 }

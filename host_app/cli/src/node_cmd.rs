@@ -94,6 +94,12 @@ pub(crate) enum NodeAction {
         #[arg(long)]
         no_confirm: bool,
     },
+    /// Node ids by LSS (CiA 305): find the nodes waiting for one, give one.
+    Lss {
+        /// The LSS service.
+        #[command(subcommand)]
+        action: crate::lss_cmd::LssAction,
+    },
     /// What a firmware image holds; with --public-key, whether its
     /// signature verifies (exit status 1 if not).
     Image {
@@ -170,6 +176,9 @@ fn open_session(args: &NodeArgs) -> anyhow::Result<Session> {
 pub(crate) fn run(args: &NodeArgs, mut out: impl Write) -> anyhow::Result<()> {
     match &args.action {
         NodeAction::List { listen_s } => return list(args, *listen_s, out),
+        NodeAction::Lss { action } => {
+            return crate::lss_cmd::run(action, args.can.as_deref(), args.json, out);
+        }
         NodeAction::Keygen { out: path } => return crate::firmware_cmd::keygen(path, out),
         NodeAction::Sign {
             key,
@@ -256,6 +265,7 @@ pub(crate) fn run(args: &NodeArgs, mut out: impl Write) -> anyhow::Result<()> {
         }
         // Answered before a node is chosen.
         NodeAction::List { .. }
+        | NodeAction::Lss { .. }
         | NodeAction::Keygen { .. }
         | NodeAction::Sign { .. }
         | NodeAction::Image { .. } => {}
@@ -378,6 +388,10 @@ fn list(args: &NodeArgs, listen_s: f64, mut out: impl Write) -> anyhow::Result<(
             Some(Ok(r)) if r.entry.data_type == pamrig_protocol::od::DataType::VisibleString => {
                 String::from_utf8_lossy(&r.bytes).into_owned()
             }
+            Some(Ok(r)) if name == "identity.serial" => r.bytes.first_chunk::<4>().map_or_else(
+                || r.value_text(),
+                |b| format!("0x{:08X}", u32::from_le_bytes(*b)),
+            ),
             Some(Ok(r)) if name == "error_register" => {
                 format!("0x{:02X}", r.bytes.first().copied().unwrap_or_default())
             }
