@@ -27,18 +27,13 @@ Usage: canopen_check.py [--iface vcan0] [--node 2] [--eds FILE]
 
 import argparse
 import math
-import pathlib
 import struct
-import sys
 import threading
 import time
 
-try:
-    import canopen
-except ImportError as e:
-    sys.exit(f"canopen_check: python-canopen is not installed ({e}): pip install canopen==2.4.1")
+from canopen_common import Failure, add_node_arguments, run_checks
 
-EDS = pathlib.Path(__file__).resolve().parents[2] / "protocol" / "pamrig_node.eds"
+import canopen
 
 # CiA 301 abort codes the checks expect.
 VALUE_TOO_HIGH = 0x0609_0031
@@ -48,10 +43,6 @@ LENGTH_TOO_HIGH = 0x0607_0012
 K3 = 7.5
 K3_AFTER_STORE = 9.0
 K3S = 12_500.0
-
-
-class Failure(Exception):
-    """A check that did not hold."""
 
 
 class Responses:
@@ -203,36 +194,12 @@ def check(node, responses):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--iface", default="vcan0")
-    parser.add_argument("--node", type=int, default=2)
-    parser.add_argument("--eds", default=str(EDS))
+    add_node_arguments(parser)
     args = parser.parse_args()
 
-    network = canopen.Network()
-    try:
-        network.connect(interface="socketcan", channel=args.iface)
-    except Exception as e:  # python-can raises OSError or CanError, depending on the cause
-        sys.exit(f"canopen_check: cannot open {args.iface} with python-can's socketcan: {e}")
-    try:
-        node = canopen.RemoteNode(args.node, args.eds)
-        network.add_node(node)
-        # An emulated machine answers slower than a board: 2 s per response.
-        node.sdo.RESPONSE_TIMEOUT = 2.0
-        responses = Responses()
-        network.subscribe(0x580 + args.node, responses)
-        try:
-            node.nmt.wait_for_heartbeat(10.0)
-        except canopen.nmt.NmtError:
-            sys.exit(f"canopen_check: no heartbeat of node {args.node} on {args.iface} within 10 s")
-        print(f"canopen {canopen.__version__}: node {args.node} on {args.iface}, {args.eds}")
-        check(node, responses)
-    except Failure as e:
-        sys.exit(f"canopen_check: FAILED: {e}")
-    except (canopen.sdo.exceptions.SdoError, canopen.nmt.NmtError) as e:
-        sys.exit(f"canopen_check: FAILED: {type(e).__name__}: {e}")
-    finally:
-        network.disconnect()
-    print("canopen_check: all checks passed")
+    responses = Responses()
+    run_checks("canopen_check", args, lambda network, node: check(node, responses),
+               before_heartbeat=lambda network, node: network.subscribe(0x580 + node.id, responses))
 
 
 if __name__ == "__main__":

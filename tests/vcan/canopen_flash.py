@@ -21,24 +21,16 @@ Usage: canopen_flash.py --image FILE --version TEXT --forged FILE [--iface vcan0
 
 import argparse
 import pathlib
-import sys
 import threading
 import time
 
-try:
-    import canopen
-    from canopen.sdo.client import BlockDownloadStream
-except ImportError as e:
-    sys.exit(f"canopen_flash: python-canopen is not installed ({e}): pip install canopen==2.4.1")
+from canopen_common import Failure, add_node_arguments, run_checks
 
-EDS = pathlib.Path(__file__).resolve().parents[2] / "protocol" / "pamrig_node.eds"
+import canopen
+from canopen.sdo.client import BlockDownloadStream
 
 CANNOT_STORE = 0x0800_0020
 PROGRAM_REFUSED = 0x6201
-
-
-class Failure(Exception):
-    """A check that did not hold."""
 
 
 def step(text):
@@ -101,9 +93,7 @@ def check(network, node, image, version, forged):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--iface", default="vcan0")
-    parser.add_argument("--node", type=int, default=2)
-    parser.add_argument("--eds", default=str(EDS))
+    add_node_arguments(parser)
     parser.add_argument("--image", required=True)
     parser.add_argument("--version", required=True)
     parser.add_argument("--forged", required=True)
@@ -111,29 +101,8 @@ def main():
     image = pathlib.Path(args.image).read_bytes()
     forged = pathlib.Path(args.forged).read_bytes()
 
-    network = canopen.Network()
-    try:
-        network.connect(interface="socketcan", channel=args.iface)
-    except Exception as e:  # python-can raises OSError or CanError, depending on the cause
-        sys.exit(f"canopen_flash: cannot open {args.iface} with python-can's socketcan: {e}")
-    try:
-        node = canopen.RemoteNode(args.node, args.eds)
-        network.add_node(node)
-        # An emulated machine answers slower than a board: 2 s per response.
-        node.sdo.RESPONSE_TIMEOUT = 2.0
-        try:
-            node.nmt.wait_for_heartbeat(10.0)
-        except canopen.nmt.NmtError:
-            sys.exit(f"canopen_flash: no heartbeat of node {args.node} on {args.iface} within 10 s")
-        print(f"canopen {canopen.__version__}: node {args.node} on {args.iface}")
-        check(network, node, image, args.version, forged)
-    except Failure as e:
-        sys.exit(f"canopen_flash: FAILED: {e}")
-    except (canopen.sdo.exceptions.SdoError, canopen.nmt.NmtError) as e:
-        sys.exit(f"canopen_flash: FAILED: {type(e).__name__}: {e}")
-    finally:
-        network.disconnect()
-    print("canopen_flash: all checks passed")
+    run_checks("canopen_flash", args,
+               lambda network, node: check(network, node, image, args.version, forged))
 
 
 if __name__ == "__main__":
