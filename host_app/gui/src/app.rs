@@ -566,7 +566,12 @@ impl PamrigApp {
                         identity("device_name")
                     ));
                     ui.label(identity("software_version"));
-                    ui.label(identity("identity.serial"));
+                    // In hex, as `pamrig node list` and `lss scan` print it.
+                    ui.label(
+                        identity("identity.serial")
+                            .parse::<u32>()
+                            .map_or_else(|_| "–".to_owned(), |v| format!("0x{v:08X}")),
+                    );
                     ui.label(n.nmt.map_or("–", |s| s.name()));
                     ui.label(match n.heartbeat_age_s {
                         Some(a) => format!("{:.0} ms", a * 1e3),

@@ -777,6 +777,10 @@ fn the_node_table_shows_each_nodes_firmware_and_serial_read_by_sdo() {
     }
     rig.ui.get_by_label("firmware");
     rig.ui.get_by_label("serial");
+    // The table writes the serial in hex, as `pamrig node list` does.
+    for serial in serials {
+        rig.ui.get_by_label(&format!("0x{serial:08X}"));
+    }
 }
 
 #[test]
