@@ -16,10 +16,41 @@
 //! never panics; the bytes a command leaves unused are ignored, as CiA 305
 //! reserves them.
 
+use crate::signal::{Signal, SignalValue, raw_field};
+
 /// Identifier of the master's requests.
 pub const LSS_MASTER_ID: u16 = 0x7E5;
 /// Identifier of the slaves' responses.
 pub const LSS_SLAVE_ID: u16 = 0x7E4;
+/// The DBC's name of the master's requests.
+pub const LSS_MASTER_NAME: &str = "LSS_MASTER";
+/// The DBC's name of the slaves' responses.
+pub const LSS_SLAVE_NAME: &str = "LSS_SLAVE";
+
+/// The DBC's view of an LSS frame, either direction: the command specifier,
+/// then bytes 1–4 as one little-endian value (an address part, an inquired
+/// value, fastscan's id number; a node id, a table and index, a delay or an
+/// error code in its low bytes) and bytes 5–7 under fastscan's names (zero
+/// or reserved for the other commands).
+pub const LSS_SIGNALS: [Signal; 5] = [
+    raw_field("cs", 0, 8),
+    raw_field("value", 8, 32),
+    raw_field("bit_checked", 40, 8),
+    raw_field("lss_sub", 48, 8),
+    raw_field("lss_next", 56, 8),
+];
+
+/// The raw values of [`LSS_SIGNALS`] in an LSS frame's data, whatever its
+/// command specifier; `None` unless the frame has 8 bytes.
+pub fn signal_values(data: &[u8]) -> Option<[SignalValue; 5]> {
+    let word = u64::from_le_bytes(*data.first_chunk::<8>().filter(|_| data.len() == 8)?);
+    let signals: &'static [Signal; 5] = &LSS_SIGNALS;
+    Some(core::array::from_fn(|i| SignalValue {
+        signal: &signals[i],
+        raw: signals[i].extract(word),
+    }))
+}
+
 /// The node id of a slave that has none ("unconfigured").
 pub const UNCONFIGURED: u8 = 0xFF;
 
@@ -548,6 +579,28 @@ pub fn fastscan<E>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_dbc_signals_read_a_fastscan_and_an_answer() {
+        let scan = LssRequest::FastScan {
+            id_number: 0x1234_5678,
+            bit_checked: 31,
+            sub: AddressPart::Serial,
+            next: AddressPart::VendorId,
+        }
+        .encode();
+        let raw = signal_values(&scan).map(|v| v.map(|s| s.raw));
+        assert_eq!(raw, Some([0x51, 0x1234_5678, 31, 3, 0]));
+        let answer = LssResponse::Inquired {
+            what: Inquire::Address(AddressPart::Serial),
+            value: 0xDEAD_BEEF,
+        }
+        .encode();
+        let raw = signal_values(&answer).map(|v| v.map(|s| s.raw));
+        assert_eq!(raw, Some([0x5D, 0xDEAD_BEEF, 0, 0, 0]));
+        assert!(signal_values(&answer[..7]).is_none());
+        assert!(signal_values(&[0; 9]).is_none());
+    }
 
     #[test]
     fn frames_have_the_layout_of_cia_305() {

@@ -42,7 +42,7 @@ use core::fmt;
 
 use crc::{CRC_16_XMODEM, Crc};
 
-use crate::signal::Signal;
+use crate::signal::{Signal, raw_field as field};
 
 /// Bytes of data in one segment.
 pub const SEGMENT_LEN: usize = 7;
@@ -807,20 +807,6 @@ impl SdoFrame {
             | (subindex as u64 & 0xFF) << 24
             | (data as u64 & 0xFFFF_FFFF) << 32;
         SdoFrame(w.to_le_bytes())
-    }
-}
-
-const fn field(name: &'static str, start_bit: u8, bits: u8) -> Signal {
-    Signal {
-        name,
-        unit: "",
-        start_bit,
-        bits,
-        signed: false,
-        scale: 1.0,
-        offset: 0.0,
-        raw_min: 0,
-        raw_max: (1i64 << bits) - 1,
     }
 }
 

@@ -6,6 +6,22 @@
 //! describes the same layout for other tools and a workspace test keeps the
 //! two equal.
 
+/// An unsigned, unscaled field of `bits` bits from `start_bit`: the DBC's
+/// view of a frame whose bytes mean different things by command (SDO, LSS).
+pub(crate) const fn raw_field(name: &'static str, start_bit: u8, bits: u8) -> Signal {
+    Signal {
+        name,
+        unit: "",
+        start_bit,
+        bits,
+        signed: false,
+        scale: 1.0,
+        offset: 0.0,
+        raw_min: 0,
+        raw_max: (1i64 << bits) - 1,
+    }
+}
+
 /// One signal of a message: bit layout, scaling, unit and valid range.
 ///
 /// `physical = raw * scale + offset`. The valid range is given in raw counts so

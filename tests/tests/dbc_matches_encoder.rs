@@ -10,6 +10,7 @@ use std::collections::BTreeSet;
 
 use can_dbc::{ByteOrder, Dbc, MessageId, NumericValue, ValDescription, ValueType};
 use pamrig_protocol::MemFrame;
+use pamrig_protocol::lss::{self, LssRequest, LssResponse};
 use pamrig_protocol::{Message, MessageKind, NodeId};
 use pamrig_tests::arb;
 use proptest::prelude::*;
@@ -145,7 +146,7 @@ fn every_protocol_message() -> Vec<Message> {
 #[test]
 fn dbc_has_exactly_one_message_per_protocol_identifier_with_name_and_length() {
     let dbc = dbc();
-    let rust: BTreeSet<(u32, String, u64)> = every_protocol_message()
+    let mut rust: BTreeSet<(u32, String, u64)> = every_protocol_message()
         .iter()
         .map(|m| {
             (
@@ -155,13 +156,89 @@ fn dbc_has_exactly_one_message_per_protocol_identifier_with_name_and_length() {
             )
         })
         .collect();
+    let protocol_messages = rust.len();
+    for (id, name) in LSS_FRAMES {
+        rust.insert((u32::from(id), name.to_owned(), 8));
+    }
     let file: BTreeSet<(u32, String, u64)> = dbc
         .messages
         .iter()
         .map(|m| (m.id.raw(), m.name.clone(), m.size))
         .collect();
-    assert_eq!(rust.len(), 2 + 6 * usize::from(NodeId::MAX));
+    assert_eq!(protocol_messages, 2 + 6 * usize::from(NodeId::MAX));
     assert_eq!(file, rust);
+}
+
+/// The LSS frames (CiA 305) the DBC names beside the protocol's messages.
+const LSS_FRAMES: [(u16, &str); 2] = [
+    (lss::LSS_MASTER_ID, lss::LSS_MASTER_NAME),
+    (lss::LSS_SLAVE_ID, lss::LSS_SLAVE_NAME),
+];
+
+fn is_lss(id: u16) -> bool {
+    LSS_FRAMES.iter().any(|(lss_id, _)| *lss_id == id)
+}
+
+/// Whether LSS's own codec takes an LSS frame's bytes.
+fn lss_decodes(id: u16, data: &[u8]) -> bool {
+    if id == lss::LSS_MASTER_ID {
+        LssRequest::decode(data).is_ok()
+    } else {
+        LssResponse::decode(data).is_ok()
+    }
+}
+
+#[test]
+fn dbc_lss_signals_are_the_ones_pamrig_decode_reads() {
+    let dbc = dbc();
+    for (id, name) in LSS_FRAMES {
+        let file = dbc_message(&dbc, id);
+        assert_eq!(file.name, name);
+        assert_eq!(file.signals.len(), lss::LSS_SIGNALS.len(), "{name}");
+        for (f, r) in file.signals.iter().zip(&lss::LSS_SIGNALS) {
+            assert_eq!(f.name, r.name, "{name}");
+            assert_eq!(
+                (f.start_bit, f.size),
+                (u64::from(r.start_bit), u64::from(r.bits))
+            );
+            assert_eq!(f.byte_order, ByteOrder::LittleEndian);
+            assert_eq!(f.value_type, ValueType::Unsigned);
+            assert_eq!(
+                (numeric(&f.min), numeric(&f.max)),
+                (r.min(), r.max()),
+                "{name}.{}",
+                f.name
+            );
+        }
+        // Every frame either side sends has the signals' values.
+        let frames: Vec<[u8; 8]> = if id == lss::LSS_MASTER_ID {
+            vec![
+                LssRequest::FastScan {
+                    id_number: 0x0102_0304,
+                    bit_checked: 0x80,
+                    sub: lss::AddressPart::VendorId,
+                    next: lss::AddressPart::ProductCode,
+                }
+                .encode(),
+                LssRequest::ConfigureNodeId { node_id: 3 }.encode(),
+            ]
+        } else {
+            vec![
+                LssResponse::IdentifySlave.encode(),
+                LssResponse::Inquired {
+                    what: lss::Inquire::Address(lss::AddressPart::Serial),
+                    value: 0xCAFE_F00D,
+                }
+                .encode(),
+            ]
+        };
+        for data in frames {
+            let rust = lss::signal_values(&data).expect("8 bytes");
+            for (f, v) in file.signals.iter().zip(&rust) {
+                assert_eq!(dbc_extract(f, &data), v.raw, "{name}.{}", f.name);
+            }
+        }
+    }
 }
 
 #[test]
@@ -266,6 +343,15 @@ fn every_payload_the_dbc_allows_decodes_to_the_same_raw_values() {
                     &data,
                 )
                 .expect("frame");
+                if is_lss(id) {
+                    let rust = lss::signal_values(&data).ok_or_else(|| {
+                        TestCaseError::fail(format!("{}: not 8 bytes", file.name))
+                    })?;
+                    for (s, v) in file.signals.iter().zip(&rust) {
+                        prop_assert_eq!(dbc_extract(s, &data), v.raw, "{}.{}", file.name, s.name);
+                    }
+                    return Ok(());
+                }
                 let kind = MessageKind::classify(pamrig_protocol::embedded_can::Frame::id(&frame))
                     .map(|(k, _)| k)
                     .map_err(|e| TestCaseError::fail(e.to_string()))?;
@@ -314,6 +400,9 @@ fn dbc_value_tables_name_every_enumerated_value_the_decoder_accepts() {
                     let MessageId::Standard(id) = file.id else {
                         return false;
                     };
+                    if is_lss(id) {
+                        return lss_decodes(id, &data);
+                    }
                     pamrig_protocol::embedded_can::StandardId::new(id)
                         .map(|sid| Message::decode_parts(sid.into(), false, &data).is_ok())
                         .unwrap_or(false)

@@ -2,8 +2,10 @@
 
 use std::io::{BufRead, Write};
 
+use pamrig_protocol::embedded_can::Id;
+use pamrig_protocol::lss::{self, LssError, LssRequest, LssResponse};
 use pamrig_protocol::{
-    ErrorCode, Message, NmtCommandSpecifier, NmtState, SetpointMode, SignalValue,
+    ErrorCode, Message, NmtCommandSpecifier, NmtState, SetpointMode, SignalValue, SignalValues,
 };
 use serde_json::{Map, Value, json};
 
@@ -27,13 +29,97 @@ pub struct Summary {
     pub errors: u64,
 }
 
-/// A decoded line: the record and its message.
+/// A decoded line: the record and what its frame holds.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Decoded {
     /// What candump printed.
     pub record: DumpRecord,
-    /// The protocol message.
-    pub message: Message,
+    /// The frame's content.
+    pub content: Content,
+}
+
+/// What a frame on the bus holds.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Content {
+    /// A message of the protocol.
+    Message(Message),
+    /// An LSS frame (CiA 305, identifiers 0x7E5 and 0x7E4), read by the
+    /// DBC's signals whatever its command specifier.
+    Lss {
+        /// The master's request (0x7E5), else a slave's answer (0x7E4).
+        master: bool,
+        /// Its 8 bytes.
+        data: [u8; 8],
+    },
+}
+
+impl Content {
+    /// The DBC's name of the message.
+    pub fn dbc_name(&self) -> String {
+        match self {
+            Content::Message(m) => m.dbc_name().to_string(),
+            Content::Lss { master: true, .. } => lss::LSS_MASTER_NAME.to_owned(),
+            Content::Lss { master: false, .. } => lss::LSS_SLAVE_NAME.to_owned(),
+        }
+    }
+
+    /// The node a per-node message is of or for.
+    pub fn node(&self) -> Option<u8> {
+        match self {
+            Content::Message(m) => m.node().map(|n| n.get()),
+            Content::Lss { .. } => None,
+        }
+    }
+
+    /// The DBC's signals with their values on the wire.
+    pub fn signal_values(&self) -> SignalValues {
+        match self {
+            Content::Message(m) => m.signal_values(),
+            Content::Lss { data, .. } => lss::signal_values(data)
+                .map(|v| v.into_iter().collect())
+                .unwrap_or_default(),
+        }
+    }
+
+    /// An LSS frame's request or answer in words (`None` for other messages).
+    fn lss_meaning(&self) -> Option<String> {
+        match self {
+            Content::Message(_) => None,
+            Content::Lss { master: true, data } => Some(match LssRequest::decode(data) {
+                Ok(r) => format!("{r:?}"),
+                Err(e) => format!("not a request: {e}"),
+            }),
+            Content::Lss {
+                master: false,
+                data,
+            } => Some(match LssResponse::decode(data) {
+                Ok(r) => format!("{r:?}"),
+                Err(e) => format!("not an answer: {e}"),
+            }),
+        }
+    }
+}
+
+/// The LSS content of a frame on 0x7E5 or 0x7E4; `None` for other identifiers.
+fn lss_content(id: Id, remote: bool, data: &[u8]) -> Option<Result<Content, String>> {
+    let Id::Standard(raw) = id else {
+        return None;
+    };
+    let master = match raw.as_raw() {
+        lss::LSS_MASTER_ID => true,
+        lss::LSS_SLAVE_ID => false,
+        _ => return None,
+    };
+    if remote {
+        return Some(Err("an LSS frame is never a remote frame".to_owned()));
+    }
+    Some(match data.first_chunk::<8>().filter(|_| data.len() == 8) {
+        Some(bytes) => Ok(Content::Lss {
+            master,
+            data: *bytes,
+        }),
+        None => Err(LssError::Length(data.len()).to_string()),
+    })
 }
 
 /// Decodes one line of candump text.
@@ -43,9 +129,13 @@ pub fn decode_line(line: &str) -> Result<Decoded, String> {
     if frame.error {
         return Err(format!("CAN error frame (class 0x{:08X})", frame.raw_id()));
     }
-    let message =
-        Message::decode_parts(frame.id, frame.remote, &frame.data).map_err(|e| e.to_string())?;
-    Ok(Decoded { record, message })
+    let content = match lss_content(frame.id, frame.remote, &frame.data) {
+        Some(lss) => lss?,
+        None => Message::decode_parts(frame.id, frame.remote, &frame.data)
+            .map(Content::Message)
+            .map_err(|e| e.to_string())?,
+    };
+    Ok(Decoded { record, content })
 }
 
 /// A signal's value as JSON: an integer for unit-scaled signals, else a float.
@@ -60,7 +150,7 @@ fn json_value(v: &SignalValue) -> Value {
 /// The JSON object of a decoded line; field names are the DBC's signal names.
 pub fn to_json(d: &Decoded) -> Value {
     let fields: Map<String, Value> = d
-        .message
+        .content
         .signal_values()
         .iter()
         .map(|v| (v.signal.name.to_string(), json_value(v)))
@@ -69,8 +159,8 @@ pub fn to_json(d: &Decoded) -> Value {
         "t": d.record.t_s,
         "iface": d.record.iface,
         "id": d.record.frame.raw_id(),
-        "msg": d.message.dbc_name().as_str(),
-        "node": d.message.node().map(|n| n.get()),
+        "msg": d.content.dbc_name(),
+        "node": d.content.node(),
         "fields": fields,
     })
 }
@@ -120,9 +210,9 @@ pub fn to_text(d: &Decoded) -> String {
         "{} {:03X} {}",
         d.record.iface,
         d.record.frame.raw_id(),
-        d.message.dbc_name()
+        d.content.dbc_name()
     ));
-    for v in d.message.signal_values() {
+    for v in d.content.signal_values() {
         let unit = if v.signal.unit.is_empty() {
             String::new()
         } else {
@@ -139,6 +229,9 @@ pub fn to_text(d: &Decoded) -> String {
         if let Some(name) = value_name(&v) {
             out.push_str(&format!(" ({name})"));
         }
+    }
+    if let Some(meaning) = d.content.lss_meaning() {
+        out.push_str(&format!(" ({meaning})"));
     }
     out
 }
@@ -272,5 +365,55 @@ mod tests {
             Format::Text,
         );
         assert!(out.contains("error_code=0xFF10 (overpressure"), "{out}");
+    }
+
+    #[test]
+    fn lss_frames_are_named_read_by_their_signals_and_told_in_words() {
+        // A fastscan's start, the answer of a slave, a request with a command
+        // no master sends, and two frames LSS never has.
+        let input = b"(1.000000) vcan0 7E5#5100000000800000\n\
+            (1.000100) vcan0 7E4#4F00000000000000\n\
+            (1.000200) vcan0 7E5#FF00000000000000\n\
+            (1.000300) vcan0 7E5#5100\n\
+            (1.000400) vcan0 7E4#R\n";
+        let (out, summary) = decode_all(input, Format::Json);
+        assert_eq!(
+            summary,
+            Summary {
+                decoded: 3,
+                errors: 2
+            }
+        );
+        let lines: Vec<Value> = out
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap())
+            .collect();
+        assert_eq!(lines[0]["msg"], "LSS_MASTER");
+        assert_eq!(lines[0]["node"], Value::Null);
+        assert_eq!(lines[0]["fields"]["cs"], 0x51);
+        assert_eq!(lines[0]["fields"]["bit_checked"], 0x80);
+        assert_eq!(lines[1]["msg"], "LSS_SLAVE");
+        assert_eq!(lines[1]["fields"]["cs"], 0x4F);
+        assert_eq!(lines[2]["fields"]["cs"], 0xFF);
+        assert!(
+            lines[3]["error"].as_str().unwrap().contains("8 bytes"),
+            "{}",
+            lines[3]
+        );
+        assert!(
+            lines[4]["error"].as_str().unwrap().contains("remote"),
+            "{}",
+            lines[4]
+        );
+        let (out, _) = decode_all(input, Format::Text);
+        let text: Vec<&str> = out.lines().collect();
+        assert!(
+            text[0].contains("LSS_MASTER cs=81 value=0 bit_checked=128"),
+            "{}",
+            text[0]
+        );
+        assert!(text[0].contains("(FastScan {"), "{}", text[0]);
+        assert!(text[1].contains("(IdentifySlave)"), "{}", text[1]);
+        assert!(text[2].contains("(not a request:"), "{}", text[2]);
     }
 }

@@ -433,6 +433,12 @@ impl Link for CanLink {
 /// A protocol identifier's DBC name ("SYNC", "SETPOINT_2"), or its hex
 /// value for one outside the protocol.
 pub fn id_name(raw: u16) -> String {
+    use pamrig_protocol::lss;
+    match raw {
+        lss::LSS_MASTER_ID => return lss::LSS_MASTER_NAME.to_owned(),
+        lss::LSS_SLAVE_ID => return lss::LSS_SLAVE_NAME.to_owned(),
+        _ => {}
+    }
     let id = pamrig_protocol::embedded_can::StandardId::new(raw).map(Id::Standard);
     match id.map(MessageKind::classify) {
         Some(Ok((kind, Some(node)))) => format!("{}_{node}", kind.dbc_prefix()),
@@ -1293,6 +1299,8 @@ mod tests {
         assert_eq!(id_name(0x080), "SYNC");
         assert_eq!(id_name(0x202), "SETPOINT_2");
         assert_eq!(id_name(0x710), "HEARTBEAT_16");
+        assert_eq!(id_name(0x7E5), "LSS_MASTER");
+        assert_eq!(id_name(0x7E4), "LSS_SLAVE");
         assert_eq!(id_name(0x123), "0x123");
         assert_eq!(id_name(0x7FF), "0x7FF");
         assert_eq!(id_name(0xFFFF), "0xFFFF");
