@@ -45,14 +45,19 @@ fn options(items: u64) -> RecordOptions {
     }
 }
 
-/// `pamrig run`'s closed loop on the built-in rig: DIARC on the paper's sine, no settle.
+/// The closed loop on the built-in rig's ideal plant: DIARC on the paper's sine, no settle.
 fn run_spec(duration_s: f64) -> RunSpec {
+    run_spec_on(duration_s, PlantFile::ideal_plant().unwrap())
+}
+
+/// The closed loop of [`run_spec`] on `plant`.
+fn run_spec_on(duration_s: f64, plant: PlantFile) -> RunSpec {
     RunSpec {
         controller: ControllerKind::Diarc,
         config: ControllerConfig::paper().unwrap(),
         trajectory: Trajectory::paper_sine(),
         duration_s,
-        plant: PlantFile::ideal_plant().unwrap(),
+        plant,
         nominal: None,
         sync_period_s: 0.002,
         max_missed: 10,
@@ -371,7 +376,8 @@ fn median(v: &mut [f64]) -> f64 {
 
 /// What a lossless recording costs a lockstep run in CPU time and in wall time: pairs of
 /// sixty simulated seconds of the sine on the built-in rig, one without recording and one
-/// recording every topic to a finished file with the default options, in turn. CPU time
+/// recording every topic to a finished file with the default options, in turn. The plant
+/// is `PAMRIG_BENCH_PLANT`: `realistic` (the default, `pamrig run`'s) or `ideal`. CPU time
 /// is the process's (the writer thread's included), so the ratio is what a one-core
 /// machine would see. Prints medians over the pairs (`PAMRIG_BENCH_PAIRS`, default 7)
 /// and the ratios of the medians. Not a criterion measurement: criterion times the wall
@@ -396,8 +402,17 @@ fn closed_loop_cpu(_: &mut Criterion) {
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(60.0);
+    let plant_name = std::env::var("PAMRIG_BENCH_PLANT").unwrap_or_else(|_| "realistic".to_owned());
+    let plant = match plant_name.as_str() {
+        "realistic" => Some(PlantFile::realistic_plant()),
+        "ideal" => Some(PlantFile::ideal_plant()),
+        _ => None,
+    }
+    .expect("PAMRIG_BENCH_PLANT: realistic or ideal")
+    .unwrap();
+    eprintln!("{name}: the {plant_name} plant");
     let path = temp_path("cpu");
-    let spec = run_spec(seconds);
+    let spec = run_spec_on(seconds, plant);
     let measure = |record: bool| {
         let (cpu0, wall0) = (process_cpu_s(), Instant::now());
         let dropped = run_recorded(&spec, record.then_some((&path, RecordMode::Lossless)));
