@@ -293,6 +293,16 @@ mod tests {
         (String::from_utf8(out).unwrap(), summary)
     }
 
+    /// The JSON lines of `input`, one value each, and the counts.
+    fn decode_json(input: &[u8]) -> (Vec<Value>, Summary) {
+        let (out, summary) = decode_all(input, Format::Json);
+        let lines = out
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap())
+            .collect();
+        (lines, summary)
+    }
+
     #[test]
     fn json_lines_carry_dbc_names_and_physical_values() {
         let (out, summary) = decode_all(
@@ -323,7 +333,7 @@ mod tests {
     #[test]
     fn a_bad_line_is_reported_and_decoding_goes_on() {
         let input = b"garbage\n  vcan0  191   [8]  00 00 00 00 00 00 00 00\n\xff\xff\n  vcan0  080   [1]  05\n";
-        let (out, summary) = decode_all(input, Format::Json);
+        let (lines, summary) = decode_json(input);
         assert_eq!(
             summary,
             Summary {
@@ -331,10 +341,6 @@ mod tests {
                 errors: 3
             }
         );
-        let lines: Vec<Value> = out
-            .lines()
-            .map(|l| serde_json::from_str(l).unwrap())
-            .collect();
         assert_eq!(lines.len(), 4);
         assert_eq!(lines[0]["line"], "garbage");
         assert!(
@@ -376,7 +382,7 @@ mod tests {
             (1.000200) vcan0 7E5#FF00000000000000\n\
             (1.000300) vcan0 7E5#5100\n\
             (1.000400) vcan0 7E4#R\n";
-        let (out, summary) = decode_all(input, Format::Json);
+        let (lines, summary) = decode_json(input);
         assert_eq!(
             summary,
             Summary {
@@ -384,10 +390,6 @@ mod tests {
                 errors: 2
             }
         );
-        let lines: Vec<Value> = out
-            .lines()
-            .map(|l| serde_json::from_str(l).unwrap())
-            .collect();
         assert_eq!(lines[0]["msg"], "LSS_MASTER");
         assert_eq!(lines[0]["node"], Value::Null);
         assert_eq!(lines[0]["fields"]["cs"], 0x51);
