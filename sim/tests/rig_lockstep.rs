@@ -182,3 +182,42 @@ fn a_host_that_stops_sending_setpoints_trips_every_watchdog() {
     );
     assert!(host.rig.nodes().iter().all(|n| n.tripped().is_some()));
 }
+
+#[test]
+fn the_tap_sees_a_waiting_nodes_lss_answer_go_out() {
+    use pamrig_protocol::embedded_can::{Frame as _, Id, StandardId};
+    use pamrig_protocol::lss::{LSS_MASTER_ID, LSS_SLAVE_ID, LssRequest, LssResponse};
+    use pamrig_sim::rig::NodeInput;
+    use std::sync::{Arc, Mutex};
+
+    let mut host = Host::new(&PlantFile::ideal_plant().unwrap());
+    host.rig.unconfigure_nodes();
+    /// (identifier, data) of each frame the node sent.
+    type Frames = Vec<(Id, Vec<u8>)>;
+    let sent: Arc<Mutex<Frames>> = Arc::default();
+    let s = sent.clone();
+    host.rig.tap_node(
+        1,
+        Box::new(move |input| {
+            if let NodeInput::Sent { id, data, .. } = input {
+                s.lock().unwrap().push((id, data.to_vec()));
+            }
+        }),
+    );
+    let request = CanFrame::new(
+        StandardId::new(LSS_MASTER_ID).unwrap(),
+        &LssRequest::IdentifyNonConfigured.encode(),
+    )
+    .unwrap();
+    host.port.send(&CanAnyFrame::from(request)).unwrap();
+    host.rig.service_lockstep().unwrap();
+
+    let answer = LssResponse::IdentifyNonConfigured.encode().to_vec();
+    let slave = Id::Standard(StandardId::new(LSS_SLAVE_ID).unwrap());
+    assert_eq!(*sent.lock().unwrap(), [(slave, answer.clone())]);
+    // What the tap saw is what went on the bus: each node's answer.
+    let heard: Frames = std::iter::from_fn(|| host.port.try_recv())
+        .map(|item| (item.frame.id(), item.frame.data().to_vec()))
+        .collect();
+    assert_eq!(heard, vec![(slave, answer); 3]);
+}

@@ -86,16 +86,28 @@ impl Rig {
     /// off the bus's bit rate are lost.
     pub(super) fn flush_lss(&mut self, i: usize) -> Result<(), super::TransportError> {
         let on_bus = self.on_bus_rate(i);
-        let (Some(node), Some(port)) = (self.nodes.get_mut(i), self.ports.get_mut(i)) else {
+        let Some(node) = self.nodes.get_mut(i) else {
             return Ok(());
         };
         // A switch of bit rate is the node's own: the rig only compares rates.
         node.take_bit_rate_switch();
         node.take_new_node_id();
-        while let Some(data) = node.pop_lss_response() {
+        while let Some(data) = self.nodes.get_mut(i).and_then(Node::pop_lss_response) {
             let frame = pamrig_node_fw::node::lss_response_id()
                 .and_then(|id| socketcan::CanFrame::new(id, &data));
-            if let (true, Some(frame)) = (on_bus, frame) {
+            let (true, Some(frame)) = (on_bus, frame) else {
+                continue;
+            };
+            // Sent as the node's other frames are: the tap sees it go out.
+            self.report(
+                i,
+                super::NodeInput::Sent {
+                    now_us: super::micros(self.plant.time_s()),
+                    id: frame.id(),
+                    data: frame.data(),
+                },
+            );
+            if let Some(port) = self.ports.get_mut(i) {
                 port.send(&socketcan::CanAnyFrame::from(frame))?;
             }
         }
