@@ -290,7 +290,8 @@ fn bench(c: &mut Criterion) {
         sizes.push((name, frames_per_minute, size));
     }
     group.finish();
-    for (name, frames, size) in sizes {
+    // A bench the filter left out wrote nothing: no line for it.
+    for (name, frames, size) in sizes.into_iter().filter(|(_, frames, _)| *frames > 0) {
         eprintln!(
             "a minute of 500 Hz three-node traffic, {name}: {frames} frames, file {size} bytes \
              ({:.2} MiB/min)",
